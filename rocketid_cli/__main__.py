@@ -1,0 +1,3 @@
+from rocketid_cli.cli import main
+
+main()

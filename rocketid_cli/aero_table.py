@@ -1,0 +1,142 @@
+"""The predicted coefficient table (CONTRACT.md, "Vehicle file"): a CSV on a mach x alpha x elevator grid.
+
+Grid columns: ``mach`` (required) and optionally ``alpha`` and ``elevator`` (rad); a
+missing grid column means no dependence. Value columns: any of ``cd``, ``cl``, ``cm``,
+``cm_q``; a missing one is zero. The grid must be complete (every combination exactly
+once). Values between grid points are interpolated linearly; outside the grid they are
+held at the edge, and :meth:`AeroTable.range_warnings` says so.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core.interp import multilinear
+from .errors import VehicleError
+
+GRID_COLUMNS = ("mach", "alpha", "elevator")
+VALUE_COLUMNS = ("cd", "cl", "cm", "cm_q")
+_UNITS = {"mach": "", "alpha": " rad", "elevator": " rad"}
+
+
+@dataclass(frozen=True, eq=False)
+class AeroTable:
+    """A validated coefficient table; ``values`` has shape (n_mach, n_alpha, n_elevator, 4)."""
+
+    source: str
+    axes: tuple  # three increasing arrays (length 1 where the table has no such column)
+    values: np.ndarray  # last axis: cd, cl, cm, cm_q
+    present: tuple  # grid columns present in the file
+    text: str  # the CSV as read, for embedding in metadata
+
+    def __call__(self, mach, alpha, elevator):
+        """Return (..., 4) coefficients (cd, cl, cm, cm_q) at the given points."""
+        return multilinear(self.axes, self.values, (mach, alpha, elevator))
+
+    def range_warnings(self, mach, alpha, elevator) -> list[str]:
+        """Return a warning for each grid column whose range the inputs leave."""
+        out = []
+        for name, axis, x in zip(GRID_COLUMNS, self.axes, (mach, alpha, elevator)):
+            if name not in self.present or len(axis) < 2:
+                continue
+            x = np.asarray(x, dtype=float)
+            x = x[np.isfinite(x)]
+            if x.size == 0:
+                continue
+            lo, hi = float(x.min()), float(x.max())
+            if lo < axis[0] or hi > axis[-1]:
+                out.append(
+                    f"{self.source}: {name} ranged {lo:.3g} to {hi:.3g}{_UNITS[name]}, outside the table's "
+                    f"{axis[0]:.3g} to {axis[-1]:.3g}; coefficients were held at the edge"
+                )
+        return out
+
+
+def load_aero_table(path) -> AeroTable:
+    """Read and validate a coefficient table CSV from ``path``."""
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            text = f.read()
+    except FileNotFoundError:
+        raise VehicleError("coefficient table not found", file=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise VehicleError(f"cannot read the coefficient table ({exc.__class__.__name__})", file=path) from None
+    return parse_aero_table(text, str(path))
+
+
+def parse_aero_table(text: str, source: str) -> AeroTable:
+    """Parse and validate coefficient-table CSV ``text``; ``source`` names it in messages."""
+    rows = list(csv.reader(io.StringIO(text)))
+    rows = [(i + 1, r) for i, r in enumerate(rows) if r and not (len(r) == 1 and not r[0].strip())]
+    if not rows:
+        raise VehicleError("the coefficient table is empty; expected a header row with 'mach' and value columns", file=source)
+    header_line, header = rows[0]
+    header = [h.strip() for h in header]
+    for name in header:
+        if name not in GRID_COLUMNS + VALUE_COLUMNS:
+            raise VehicleError(
+                f"unknown column in the coefficient table; expected grid columns {', '.join(GRID_COLUMNS)} "
+                f"and value columns {', '.join(VALUE_COLUMNS)}",
+                file=source, column=name, row=header_line,
+            )
+    if len(set(header)) != len(header):
+        dup = next(h for h in header if header.count(h) > 1)
+        raise VehicleError("column appears twice in the header", file=source, column=dup, row=header_line)
+    if "mach" not in header:
+        raise VehicleError("the coefficient table needs a 'mach' grid column", file=source, row=header_line)
+    if not any(v in header for v in VALUE_COLUMNS):
+        raise VehicleError(f"the coefficient table has no value column; expected any of {', '.join(VALUE_COLUMNS)}", file=source, row=header_line)
+    data = []
+    for line, r in rows[1:]:
+        if len(r) != len(header):
+            raise VehicleError(f"expected {len(header)} fields, got {len(r)}", file=source, row=line)
+        vals = []
+        for name, cell in zip(header, r):
+            try:
+                v = float(cell)
+            except ValueError:
+                raise VehicleError(f"expected a number, got {cell.strip()!r}", file=source, row=line, column=name) from None
+            if not np.isfinite(v):
+                raise VehicleError(f"expected a finite number, got {cell.strip()!r}", file=source, row=line, column=name)
+            vals.append(v)
+        data.append((line, vals))
+    if not data:
+        raise VehicleError("the coefficient table has a header but no rows", file=source)
+    col = {name: np.array([v[i] for _, v in data]) for i, name in enumerate(header)}
+    lines = np.array([line for line, _ in data])
+    present = tuple(g for g in GRID_COLUMNS if g in header)
+    axes, index = [], []
+    for g in GRID_COLUMNS:
+        if g in col:
+            axis, inv = np.unique(col[g], return_inverse=True)
+        else:
+            axis, inv = np.zeros(1), np.zeros(len(data), dtype=int)
+        axes.append(axis)
+        index.append(inv)
+    if col["mach"].min() < 0:
+        bad = int(np.argmin(col["mach"]))
+        raise VehicleError("expected a Mach number >= 0", file=source, row=int(lines[bad]), column="mach")
+    shape = tuple(len(a) for a in axes)
+    seen = np.full(shape, -1, dtype=int)
+    values = np.zeros(shape + (len(VALUE_COLUMNS),))
+    for k in range(len(data)):
+        cell = tuple(ix[k] for ix in index)
+        if seen[cell] >= 0:
+            point = ", ".join(f"{g}={col[g][k]:g}" for g in present)
+            raise VehicleError(f"grid point ({point}) appears again (first at row {seen[cell]})", file=source, row=int(lines[k]))
+        seen[cell] = lines[k]
+        for j, name in enumerate(VALUE_COLUMNS):
+            if name in col:
+                values[cell + (j,)] = col[name][k]
+    if (seen < 0).any():
+        missing = np.argwhere(seen < 0)[0]
+        point = ", ".join(f"{g}={axes[i][missing[i]]:g}" for i, g in enumerate(GRID_COLUMNS) if g in present)
+        raise VehicleError(
+            f"the grid is incomplete: no row for ({point}); expected every combination of the grid values "
+            f"({' x '.join(str(len(a)) for a in axes)} rows)", file=source,
+        )
+    return AeroTable(source=source, axes=tuple(axes), values=values, present=present, text=text)

@@ -1,0 +1,118 @@
+"""The ``rocketid`` command line: parse options, call one stage, print. One error boundary.
+
+Heavy modules (numpy, pandas, pyarrow, the stages) are imported inside the commands so
+that ``rocketid --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+app = typer.Typer(
+    name="rocketid",
+    help="Identify a rocket's aerodynamic coefficients from its flight log (UKF, after Tang et al. 2024).",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+DebugOpt = typer.Option(False, "--debug", help="Show the full traceback on error.")
+QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress and no summary; errors still go to stderr.")
+
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        print(f"rocketid {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+):
+    """Identify a rocket's aerodynamic coefficients from its flight log (UKF, after Tang et al. 2024).
+
+    Every table is Parquet in SI units (CONTRACT.md). Bad input exits 2 with one line on
+    stderr; work that could not be done exits 1.
+    """
+
+
+def _fail(message: str, code: int) -> None:
+    print(f"rocketid: {message}", file=sys.stderr)
+    raise typer.Exit(code)
+
+
+def _guard(debug: bool, work):
+    """Run ``work()``; turn a RocketidError into one line on stderr and its exit status."""
+    from .errors import RocketidError
+
+    try:
+        return work()
+    except RocketidError as exc:
+        if debug:
+            raise
+        _fail(str(exc), exc.exit_code)
+    except KeyboardInterrupt:
+        _fail("interrupted; no output was written", 130)
+
+
+def _say(quiet: bool, text: str) -> None:
+    if not quiet:
+        print(text)
+
+
+def _warn(quiet: bool, warnings) -> None:
+    if not quiet:
+        for w in warnings:
+            print(f"warning: {w}", file=sys.stderr)
+
+
+@app.command()
+def simulate(
+    output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of every random draw (sensor noise, random biases)."),
+    rate: Optional[float] = typer.Option(None, "--rate", help="Sensor sample rate in Hz (default: the vehicle's, 10 Hz)."),
+    truth_scale: Optional[str] = typer.Option(None, "--truth-scale", help="Scale the truth against the table, e.g. cd=1.08,cl=0.92."),
+    excitation: Optional[bool] = typer.Option(None, "--excitation/--no-excitation", help="Elevator doublets on or off (default: the vehicle's)."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Fly a rocket with known aerodynamics and write its telemetry, with the truth beside it.
+
+    Example: rocketid simulate --seed 3 --rate 50 --truth-scale cd=1.08,cl=0.92 -o flight.parquet
+    """
+
+    def work():
+        from .progress import Progress
+        from .stages import simulate as stage
+        from .tables import input_record
+        from .vehicle import default_vehicle, load_vehicle
+
+        if vehicle is None:
+            v, inputs = default_vehicle(), []
+        else:
+            v = load_vehicle(vehicle)
+            inputs = [input_record(vehicle)] + ([input_record(vehicle.parent / v.aero_table_file)] if v.aero_table_file else [])
+        with Progress("simulate", quiet) as progress:
+            result = stage.run(output, v, inputs, seed=seed, rate_hz=rate, truth_scale=truth_scale, excitation=excitation,
+                               progress=progress)
+        _warn(quiet, result.warnings)
+        s = result.summary
+        _say(quiet, f"wrote {output}: {len(result.columns['time'])} samples at {result.metadata['sensors']['rate_hz']:g} Hz, "
+                    f"apogee {s['apogee']:.0f} m at {s['apogee_time']:.1f} s, burnout {s['burnout_time']:.2f} s, "
+                    f"coast {s['coast_duration']:.1f} s, max coast load factor {s['coast_max_load_factor']:.2f} g")
+
+    _guard(debug, work)
+
+
+def main() -> None:
+    """Entry point of the ``rocketid`` console script."""
+    app()

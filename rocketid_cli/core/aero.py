@@ -1,0 +1,52 @@
+"""Coefficient models (paper eq. 4) and the parameter names of the contract.
+
+    C_l = C_l^alpha alpha + C_l^de de                          (full)
+    C_l = C_l^alpha* alpha,  C_l^alpha* = C_l^alpha - C_l^de/2  (lumped, paper eq. 11)
+    C_d = C_d0 + C_d^alpha2 alpha²
+    C_m = C_m^alpha alpha + C_m^de de + C_m^q omega L_ref / V
+
+Parameter arrays have shape ``(..., n_params)`` in the order of the name tuples below.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FULL = ("cl_alpha", "cl_delta_e", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
+LUMPED = ("cl_alpha_star", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
+DRAG = ("cd0",)
+ALL_PARAMETERS = FULL + ("cl_alpha_star",)
+
+
+def full_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
+    """Return (cl, cd, cm) of the full model for parameters ``p`` (..., 7)."""
+    cl = p[..., 0] * alpha + p[..., 1] * elevator
+    cd = p[..., 2] + p[..., 3] * alpha**2
+    cm = p[..., 4] * alpha + p[..., 5] * elevator + p[..., 6] * pitch_rate * reference_length / velocity
+    return cl, cd, cm
+
+
+def lumped_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
+    """Return (cl, cd, cm) of the lumped model for parameters ``p`` (..., 6)."""
+    cl = p[..., 0] * alpha
+    cd = p[..., 1] + p[..., 2] * alpha**2
+    cm = p[..., 3] * alpha + p[..., 4] * elevator + p[..., 5] * pitch_rate * reference_length / velocity
+    return cl, cd, cm
+
+
+def drag_coefficient(p):
+    """Return cd of the zero-lift drag model for parameters ``p`` (..., 1)."""
+    return np.asarray(p)[..., 0]
+
+
+def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length):
+    """Least-squares fit of the full model's seven parameters to coefficient histories.
+
+    This is the paper's reference value (§4.1: "the result of the least squares fitting
+    of aerodynamic force according to equation (4)"). Returns an array of 7 in FULL order.
+    """
+    wq = pitch_rate * reference_length / velocity
+    lift = np.linalg.lstsq(np.column_stack([alpha, elevator]), cl, rcond=None)[0]
+    drag = np.linalg.lstsq(np.column_stack([np.ones_like(alpha), alpha**2]), cd, rcond=None)[0]
+    moment = np.linalg.lstsq(np.column_stack([alpha, elevator, wq]), cm, rcond=None)[0]
+    return np.concatenate([lift, drag, moment])

@@ -1,0 +1,83 @@
+"""The longitudinal equations of motion (paper eqs. 1-3, as corrected in CONTRACT.md).
+
+State ``x`` has shape ``(..., 5)`` with columns, in SI units,
+
+    h      altitude above the launch site (m)
+    V      airspeed (m/s)
+    phi    pitch angle from the local horizontal, nose up positive (rad)
+    alpha  angle of attack (rad)
+    omega  pitch rate omega_z (rad/s)
+
+and the flight-path angle is gamma = phi - alpha. With r = R_e + site + h,
+
+    dh/dt     = V sin(gamma)
+    dV/dt     = (T cos(alpha) - D)/m - g sin(gamma)
+    dphi/dt   = omega
+    dalpha/dt = omega - (L + T sin(alpha))/(m V) - (V/r - g/V) cos(gamma)
+    domega/dt = M_z / I_z
+
+with D = q S C_d, L = q S C_l, M_z = q S L_ref C_m and q = rho V² / 2. The thrust T
+acts along the body axis (zero in unpowered flight). The accelerometers read the
+specific force (gravity excluded) in body axes:
+
+    a_x = (T + L sin(alpha) - D cos(alpha)) / m
+    a_y = (L cos(alpha) + D sin(alpha)) / m
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .atmosphere import isa
+from .earth import R_EARTH, gravity
+
+H, V, PHI, ALPHA, OMEGA = range(5)
+STATE_NAMES = ("altitude", "velocity", "pitch", "alpha", "pitch_rate")
+
+
+def dynamic_pressure(altitude, velocity, site_altitude=0.0):
+    """Return q = rho(h) V² / 2 (Pa) for altitude above the site (m) and airspeed (m/s)."""
+    return 0.5 * isa(np.asarray(altitude) + site_altitude)[2] * np.asarray(velocity) ** 2
+
+
+def mach_number(altitude, velocity, site_altitude=0.0):
+    """Return the Mach number for altitude above the site (m) and airspeed (m/s)."""
+    return np.asarray(velocity) / isa(np.asarray(altitude) + site_altitude)[3]
+
+
+def air_data(altitude, velocity, site_altitude=0.0):
+    """Return (dynamic pressure Pa, Mach number) in one atmosphere evaluation."""
+    _, _, rho, sound = isa(np.asarray(altitude) + site_altitude)
+    v = np.asarray(velocity)
+    return 0.5 * rho * v**2, v / sound
+
+
+def loads(q, cl, cd, cm, reference_area, reference_length):
+    """Return (lift N, drag N, pitching moment N m) from coefficients (paper eq. 2)."""
+    qs = q * reference_area
+    return qs * cl, qs * cd, qs * reference_length * cm
+
+
+def rhs(x, lift, drag, moment, thrust, mass, inertia, site_altitude=0.0):
+    """Return dx/dt, shape like ``x`` (..., 5), for the given loads (module docstring)."""
+    h = x[..., H]
+    v = x[..., V]
+    alpha = x[..., ALPHA]
+    omega = x[..., OMEGA]
+    gamma = x[..., PHI] - alpha
+    g = gravity(h + site_altitude)
+    r = R_EARTH + site_altitude + h
+    sin_g, cos_g = np.sin(gamma), np.cos(gamma)
+    dh = v * sin_g
+    dv = (thrust * np.cos(alpha) - drag) / mass - g * sin_g
+    dalpha = omega - (lift + thrust * np.sin(alpha)) / (mass * v) - (v / r - g / v) * cos_g
+    domega = moment / inertia
+    return np.stack(np.broadcast_arrays(dh, dv, omega, dalpha, domega), axis=-1)
+
+
+def specific_force(alpha, lift, drag, thrust, mass):
+    """Return the body-axis specific force (a_x, a_y) in m/s² (paper eq. 3, plus thrust)."""
+    sin_a, cos_a = np.sin(alpha), np.cos(alpha)
+    ax = (thrust + lift * sin_a - drag * cos_a) / mass
+    ay = (lift * cos_a + drag * sin_a) / mass
+    return ax, ay

@@ -1,0 +1,55 @@
+"""One exception hierarchy; the command line catches :class:`RocketidError` once.
+
+Every error carries where it happened (file, column, row, time) so that the message
+names them: ``flight.csv: row 12, column 'Alt (ft)': expected a number, got 'abc'``.
+"""
+
+from __future__ import annotations
+
+
+class RocketidError(Exception):
+    """Base of every error rocketid reports to the user; ``exit_code`` is the CLI's status."""
+
+    exit_code = 2
+
+    def __init__(self, message: str, *, file=None, column=None, row=None, time=None):
+        self.file = None if file is None else str(file)
+        self.column = column
+        self.row = row
+        self.time = time
+        self.detail = message
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        where = []
+        if self.row is not None:
+            where.append(f"row {self.row}")
+        if self.column is not None:
+            where.append(f"column '{self.column}'")
+        if self.time is not None:
+            where.append(f"t = {self.time:.3f} s")
+        prefix = f"{self.file}: " if self.file else ""
+        middle = (", ".join(where) + ": ") if where else ""
+        return f"{prefix}{middle}{self.detail}"
+
+
+class InputError(RocketidError):
+    """A file the user gave is malformed, missing, or not what the command needs."""
+
+
+class VehicleError(InputError):
+    """The vehicle file or its coefficient table is malformed."""
+
+
+class SchemaError(InputError):
+    """A table does not follow its schema, or is of another schema or a newer version."""
+
+
+class UsageError(RocketidError):
+    """The options given do not make sense together."""
+
+
+class WorkFailed(RocketidError):
+    """The work could not be done as asked (the filter diverged, a requested check failed)."""
+
+    exit_code = 1

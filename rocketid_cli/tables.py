@@ -1,0 +1,204 @@
+"""Reading and writing the contract's Parquet tables: schema, metadata, atomic write.
+
+Each table's columns and units are declared in ``schemas/<table>.json`` (shipped in the
+package). Each file carries key-value metadata under the key ``rocketid``: a JSON object
+with ``schema`` (``"telemetry/1"``), ``created_by``, ``command``, ``settings``, ``inputs``
+(path and SHA-256) and whatever the stage adds. Column units are also stored in each
+Arrow field's metadata (``unit``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from . import __version__
+from .errors import InputError, SchemaError
+
+METADATA_KEY = b"rocketid"
+
+
+@dataclass(frozen=True)
+class Column:
+    name: str
+    unit: str
+    required: bool
+    description: str
+
+
+@dataclass(frozen=True)
+class Schema:
+    """One table's declared columns; ``patterns`` are prefixes such as ``innov_``."""
+
+    name: str
+    major: int
+    minor: int
+    columns: dict
+    patterns: tuple = ()
+
+    @property
+    def tag(self) -> str:
+        return f"{self.name}/{self.major}" if self.minor == 0 else f"{self.name}/{self.major}.{self.minor}"
+
+    def column(self, name: str) -> Column | None:
+        if name in self.columns:
+            return self.columns[name]
+        for prefix, col in self.patterns:
+            if name.startswith(prefix):
+                return col
+        return None
+
+
+def parse_tag(tag) -> tuple[str, int, int]:
+    """Split ``"telemetry/1"`` or ``"telemetry/1.2"`` into (name, major, minor)."""
+    if not isinstance(tag, str) or "/" not in tag:
+        raise ValueError(tag)
+    name, version = tag.split("/", 1)
+    major, _, minor = version.partition(".")
+    return name, int(major), int(minor or 0)
+
+
+def load_schema(name: str) -> Schema:
+    """Return the schema ``name`` shipped with the package."""
+    data = json.loads((resources.files("rocketid_cli.schemas") / f"{name}.json").read_text(encoding="utf-8"))
+    tname, major, minor = parse_tag(data["schema"])
+    cols = {c["name"]: Column(c["name"], c["unit"], bool(c.get("required", False)), c.get("description", "")) for c in data["columns"]}
+    patterns = tuple(
+        (p["prefix"], Column(p["prefix"] + "*", p.get("unit", ""), False, p.get("description", ""))) for p in data.get("patterns", [])
+    )
+    return Schema(tname, major, minor, cols, patterns)
+
+
+def sha256_file(path) -> str:
+    """Return the hex SHA-256 of the file at ``path``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def input_record(path) -> dict:
+    """Return the metadata entry for an input file: its path and SHA-256."""
+    return {"path": str(path), "sha256": sha256_file(path)}
+
+
+def validate(columns: dict, schema: Schema, source: str) -> None:
+    """Check column names, required columns and the time base against ``schema``."""
+    for name in columns:
+        if schema.column(name) is None:
+            raise SchemaError(f"column not in schema {schema.tag}", file=source, column=name)
+    for name, col in schema.columns.items():
+        if col.required and name not in columns:
+            raise SchemaError(f"required column missing (schema {schema.tag})", file=source, column=name)
+    if "time" in columns:
+        t = np.asarray(columns["time"], dtype=float)
+        if not np.isfinite(t).all():
+            row = int(np.flatnonzero(~np.isfinite(t))[0])
+            raise SchemaError("time must be finite", file=source, column="time", row=row)
+        if t.size > 1 and not (np.diff(t) > 0).all():
+            row = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+            raise SchemaError("time must be strictly increasing", file=source, column="time", row=row)
+
+
+def write_table(path, columns: dict, schema_name: str, command: str, settings: dict, inputs: list, extra: dict | None = None):
+    """Validate ``columns`` (name -> 1-D array) and write them atomically to ``path``.
+
+    The file is written to a temporary file beside ``path`` and renamed into place, so an
+    error never leaves a half-written file. Returns the metadata written.
+    """
+    schema = load_schema(schema_name)
+    path = Path(path)
+    validate(columns, schema, str(path))
+    meta = {
+        "schema": schema.tag,
+        "created_by": f"rocketid {__version__}",
+        "command": command,
+        "settings": settings,
+        "inputs": inputs,
+    }
+    meta.update(extra or {})
+    fields, arrays = [], []
+    for name, values in columns.items():
+        col = schema.column(name)
+        arr = pa.array(np.asarray(values, dtype=float), type=pa.float64())
+        fields.append(pa.field(name, pa.float64(), metadata={"unit": col.unit}))
+        arrays.append(arr)
+    table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata={METADATA_KEY: json.dumps(meta, sort_keys=True, allow_nan=False)}))
+    atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    return meta
+
+
+def atomic_write(path, writer) -> None:
+    """Call ``writer(tmp_path)`` then rename the temporary file onto ``path``."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"cannot create the output folder ({exc.strerror})", file=path.parent) from None
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        writer(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_metadata(path) -> dict:
+    """Return the ``rocketid`` metadata of a Parquet file, refusing files that are not ours."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError("file not found", file=path)
+    try:
+        schema = pq.read_schema(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise InputError(f"not a Parquet file ({str(exc).splitlines()[0][:120]})", file=path) from None
+    raw = (schema.metadata or {}).get(METADATA_KEY)
+    if raw is None:
+        raise SchemaError("no 'rocketid' metadata; expected a table written by rocketid", file=path)
+    try:
+        meta = json.loads(raw)
+    except json.JSONDecodeError:
+        raise SchemaError("the 'rocketid' metadata is not valid JSON", file=path) from None
+    return meta
+
+
+def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
+    """Read a contract table, check its schema and version, and return (frame, metadata)."""
+    expected = load_schema(schema_name)
+    meta = read_metadata(path)
+    tag = meta.get("schema")
+    try:
+        name, major, _ = parse_tag(tag)
+    except (ValueError, TypeError):
+        raise SchemaError(f"metadata 'schema' is {tag!r}; expected '{expected.tag}'", file=path) from None
+    if name != expected.name:
+        raise SchemaError(f"this is a {name} table ({tag}); expected a {expected.name} table ({expected.tag})", file=path)
+    if major > expected.major:
+        raise SchemaError(
+            f"schema {tag} is newer than this rocketid reads ({expected.tag}); upgrade rocketid", file=path
+        )
+    if major < expected.major:
+        raise SchemaError(f"schema {tag} is older than this rocketid reads ({expected.tag}); recreate the file", file=path)
+    try:
+        frame = pq.read_table(path).to_pandas()
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise InputError(f"cannot read the Parquet data ({str(exc).splitlines()[0][:120]})", file=path) from None
+    validate({c: frame[c].to_numpy() for c in frame.columns}, expected, str(path))
+    return frame, meta

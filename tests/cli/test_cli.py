@@ -1,0 +1,84 @@
+"""Run the real command in a subprocess and check exit codes, messages and leftovers."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+CMD = [sys.executable, "-m", "rocketid_cli"]
+
+
+def run(*args, cwd=None):
+    return subprocess.run([*CMD, *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+# The console script installed beside this interpreter (the venv's bin/).
+SCRIPT = [str(Path(sys.executable).parent / "rocketid")]
+
+
+@pytest.mark.parametrize("exe", [SCRIPT, CMD], ids=["rocketid", "python -m rocketid_cli"])
+def test_help_lists_the_commands(exe):
+    out = subprocess.run([*exe, "--help"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "simulate" in out.stdout
+
+
+def test_simulate_twice_gives_identical_files_with_every_contract_column(tmp_path):
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    r1 = run("simulate", "--seed", 3, "-o", a, "--quiet")
+    r2 = run("simulate", "--seed", 3, "-o", b, "--quiet")
+    assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
+    assert r1.stdout == "" and r1.stderr == ""  # --quiet silences progress and summary
+    assert a.read_bytes() == b.read_bytes()
+    names = set(pq.read_schema(a).names)
+    for col in ("time", "altitude", "accel_x", "velocity", "accel_y", "pitch_rate", "pitch", "elevator", "mass",
+                "true_altitude", "true_velocity", "true_pitch", "true_alpha", "true_pitch_rate", "true_elevator",
+                "true_cl", "true_cd", "true_cm", "true_mach", "true_thrust"):
+        assert col in names, col
+
+
+def test_simulate_prints_a_summary_and_plain_progress_off_a_terminal(tmp_path):
+    r = run("simulate", "--seed", 1, "-o", tmp_path / "f.parquet")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"wrote {tmp_path / 'f.parquet'}: ")
+    assert "apogee" in r.stdout
+    assert "simulate: done" in r.stderr and "\x1b[" not in r.stderr
+
+
+@pytest.mark.parametrize(
+    "files,args,message",
+    [
+        ({"v.toml": "mass = -1\nreference_area = 1\nreference_length = 1\ninertia = 1\n"}, ["--vehicle", "v.toml"],
+         "rocketid: v.toml: key 'mass': expected a positive number, got -1\n"),
+        ({"v.toml": "mass = 1\nreference_area = 1\nreference_length = 1\ninertia = 1\nwings = 2\n"}, ["--vehicle", "v.toml"],
+         "rocketid: v.toml: unknown key 'wings'; expected one of: name, mass, reference_area, reference_length, inertia, "
+         "site_altitude, aero_table, motor, launch, controller, servo, excitation, sensors, truth\n"),
+        ({"v.toml": "mass = 1\nreference_area = 1\nreference_length = 1\ninertia = 1\naero_table = 'a.csv'\n",
+          "a.csv": "mach,cd\n0,0.4\n0.5,x\n"}, ["--vehicle", "v.toml"],
+         "rocketid: a.csv: row 3, column 'cd': expected a number, got 'x'\n"),
+        ({}, ["--vehicle", "missing.toml"], "rocketid: missing.toml: vehicle file not found\n"),
+        ({}, ["--truth-scale", "cd=2,xx=1"], "rocketid: --truth-scale: expected key=value pairs with keys cd, cl, cm, got 'xx=1'\n"),
+        ({}, ["--rate", "-5"], "rocketid: --rate: expected a sample rate from 0 to 2000 Hz, got -5\n"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_and_no_output(tmp_path, files, args, message):
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    r = run("simulate", *args, "-o", "out.parquet", cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.replace(str(tmp_path / "a.csv"), "a.csv") == message
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out.parquet").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(files)
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    r = run("simulate", "--vehicle", tmp_path / "none.toml", "-o", tmp_path / "o.parquet", "--debug")
+    assert r.returncode != 0 and "Traceback" in r.stderr and "VehicleError" in r.stderr
+
+
+def test_missing_output_option_is_a_usage_error():
+    r = run("simulate")
+    assert r.returncode == 2 and "--output" in r.stderr

@@ -75,6 +75,42 @@ def _warn(quiet: bool, warnings) -> None:
 
 
 @app.command()
+def ingest(
+    log: Path = typer.Argument(..., help="The flight computer's log: CSV (any delimiter, # comments) or Parquet."),
+    output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
+    map_file: Optional[Path] = typer.Option(None, "--map", help="Column map TOML (not needed for an AltOS CSV export)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML to record in the telemetry for later stages."),
+    rate: Optional[float] = typer.Option(None, "--rate", help="Resample onto a uniform grid at this rate (Hz), anti-aliased."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Normalise a real flight log: canonical names, SI units, checked channels, liftoff and burnout.
+
+    Example: rocketid ingest flight.csv --map logger.toml --vehicle rocket.toml -o telemetry.parquet
+    """
+
+    def work():
+        from .progress import Progress
+        from .stages import ingest as stage
+        from .vehicle import load_vehicle
+
+        v = load_vehicle(vehicle) if vehicle is not None else None
+        with Progress("ingest", quiet) as progress:
+            result = stage.run(log, output, map_file, v, vehicle, rate, progress=progress)
+        _warn(quiet, result.warnings)
+        m = result.metadata
+        t = result.columns["time"]
+        ok = [n for n, r in result.channels.items() if r["status"] != "dropped"]
+        dropped = [n for n, r in result.channels.items() if r["status"] == "dropped"]
+        events = ", ".join(f"{k} {m[k + '_time']:.2f} s" for k in ("liftoff", "burnout", "apogee") if m[k + "_time"] is not None)
+        _say(quiet, f"wrote {output}: {m['rows_written']} rows, {t[0]:.2f} to {t[-1]:.2f} s ({m['source_format']}); "
+                    f"channels {', '.join(ok)}" + (f"; dropped {', '.join(dropped)}" if dropped else "")
+                    + (f"; {events}" if events else "") + f"; {len(m['gaps'])} gaps")
+
+    _guard(debug, work)
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),

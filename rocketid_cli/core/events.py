@@ -1,0 +1,97 @@
+"""Flight events and time-base facts from telemetry arrays: liftoff, burnout, apogee, gaps.
+
+All inputs are 1-D arrays in SI units over the same time base ``t`` (s); NaN marks a
+missing value. Thresholds are in the docstrings; they suit small rockets (boost above 2 g).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .atmosphere import G0
+
+
+def _sustained(t, mask, duration):
+    """Return the first index i where ``mask`` holds for every sample in [t_i, t_i + duration]."""
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return None
+    # Break the true runs and keep the first one long enough.
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    starts = np.concatenate([[idx[0]], idx[breaks + 1]])
+    ends = np.concatenate([idx[breaks], [idx[-1]]])
+    for s, e in zip(starts, ends):
+        if t[e] - t[s] >= duration:
+            return int(s)
+    return None
+
+
+def detect_liftoff(t, accel_x=None, altitude=None):
+    """Return the liftoff time (s) or None.
+
+    From ``accel_x`` (specific force): the first time it exceeds 2 g for 0.2 s, walked back
+    to the last sample at or below 1.2 g. Otherwise from ``altitude``: the first time it is
+    20 m above the first second's median for 1 s, walked back to the last sample within
+    2 m of that median.
+    """
+    if accel_x is not None and np.isfinite(accel_x).sum() > 10:
+        a = np.where(np.isfinite(accel_x), accel_x, 0.0)
+        i = _sustained(t, a > 2.0 * G0, 0.2)
+        if i is not None:
+            below = np.flatnonzero(a[: i + 1] <= 1.2 * G0)
+            return float(t[below[-1]]) if below.size else float(t[0])
+    if altitude is not None and np.isfinite(altitude).sum() > 10:
+        h = np.where(np.isfinite(altitude), altitude, -np.inf)
+        pad = np.nanmedian(altitude[t <= t[0] + 1.0])
+        i = _sustained(t, h > pad + 20.0, 1.0)
+        if i is not None:
+            near = np.flatnonzero(h[: i + 1] <= pad + 2.0)
+            return float(t[near[-1]]) if near.size else float(t[0])
+    return None
+
+
+def detect_burnout(t, accel_x, liftoff):
+    """Return the burnout time (s) or None: after liftoff, the first time the axial specific
+    force turns negative (drag only) and stays negative for 0.3 s."""
+    if accel_x is None or liftoff is None:
+        return None
+    after = t > liftoff + 0.1
+    a = np.where(np.isfinite(accel_x), accel_x, np.inf)
+    i = _sustained(t, after & (a < 0.0), 0.3)
+    return None if i is None else float(t[i])
+
+
+def detect_apogee(t, altitude):
+    """Return (apogee time s, apogee altitude m) or (None, None) without altitude."""
+    if altitude is None or not np.isfinite(altitude).any():
+        return None, None
+    k = int(np.nanargmax(altitude))
+    return float(t[k]), float(altitude[k])
+
+
+def find_gaps(t, min_gap=0.15, factor=3.0):
+    """Return the time gaps as a list of (start s, end s): steps longer than
+    max(``factor`` x the median step, ``min_gap``)."""
+    if t.size < 3:
+        return []
+    dt = np.diff(t)
+    threshold = max(factor * float(np.median(dt)), min_gap)
+    k = np.flatnonzero(dt > threshold)
+    return [(float(t[i]), float(t[i + 1])) for i in k]
+
+
+def in_gaps(t, gaps):
+    """Return a mask of the times ``t`` that fall strictly inside one of ``gaps``."""
+    mask = np.zeros(np.shape(t), dtype=bool)
+    for a, b in gaps:
+        mask |= (t > a) & (t < b)
+    return mask
+
+
+def mode_fraction(values):
+    """Return the fraction of finite samples that equal the most common value (1.0 if < 2)."""
+    v = values[np.isfinite(values)]
+    if v.size < 2:
+        return 1.0
+    _, counts = np.unique(v, return_counts=True)
+    return float(counts.max() / v.size)

@@ -1,0 +1,235 @@
+"""``rocketid ingest``: a real flight-computer log into the contract's telemetry (SI, canonical names).
+
+The one place where names and units are converted. Steps: read the log (CSV or Parquet),
+take the column map (given, or built in for a recognised vendor format), convert each
+canonical column to SI, check the time base, turn a pressure into altitude above the pad,
+check every channel (missing, out of physical range, stuck, implausible), detect liftoff,
+burnout and apogee, list the gaps, and optionally resample onto a uniform grid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..colmap import CANONICAL, ColumnMap, ColumnSpec, load_map
+from ..core import atmosphere, events
+from ..core.atmosphere import G0
+from ..core.resample import resample
+from ..errors import InputError, UsageError
+from ..readers import read_log, recognise
+from ..readers.rawlog import RawLog
+from ..tables import input_record, write_table
+
+REQUIRED = ("time", "altitude", "accel_x")
+# Physical ranges (SI): a value outside is reported and treated as missing.
+RANGES = {
+    "altitude": (-1000.0, 100000.0),
+    "accel_x": (-2000.0, 2000.0),
+    "accel_y": (-2000.0, 2000.0),
+    "velocity": (-50.0, 3000.0),
+    "pitch_rate": (-35.0, 35.0),
+    "pitch": (-np.pi, np.pi),
+    "alpha": (-np.pi / 2, np.pi / 2),
+    "elevator": (-np.pi / 4, np.pi / 4),
+    "mass": (0.0, 10000.0),
+}
+FLAT_LIMIT = 0.5  # a channel in which one value makes up more of the flight's samples is stuck
+
+
+def _mode(y):
+    v, c = np.unique(y[np.isfinite(y)], return_counts=True)
+    return float(v[np.argmax(c)])
+
+
+@dataclass
+class IngestResult:
+    columns: dict
+    metadata: dict
+    warnings: list
+    channels: dict  # canonical -> report
+
+
+def _values(log: RawLog, spec: ColumnSpec) -> np.ndarray:
+    total = np.zeros(log.n_rows)
+    for name, w in zip(spec.names, spec.weights):
+        total = total + w * log.numeric(name)
+    return spec.factor * (spec.scale * total + spec.offset)
+
+
+def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list) -> np.ndarray:
+    """Refuse missing or backward times; return the mask of rows to keep (duplicates dropped)."""
+    col = spec.names[0]
+    bad = ~np.isfinite(t)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        raise InputError("time is missing; expected a number in every row", file=log.source, row=int(log.lines[k]), column=col)
+    dt = np.diff(t)
+    back = np.flatnonzero(dt < 0)
+    if back.size:
+        k = int(back[0]) + 1
+        raise InputError(f"time goes backwards ({t[k]:.6g} s after {t[k - 1]:.6g} s); expected increasing time",
+                         file=log.source, row=int(log.lines[k]), column=col)
+    keep = np.concatenate([[True], dt > 0])
+    n_dup = int((~keep).sum())
+    if n_dup:
+        warnings.append(f"{log.source}: {n_dup} rows repeat the previous timestamp and were dropped (first at row "
+                        f"{int(log.lines[np.flatnonzero(~keep)[0]])})")
+    return keep
+
+
+def _pressure_altitude(p, t, accel_x):
+    """Altitude above the pad (m) from pressure (Pa): ISA, relative to the median pad pressure."""
+    h_first = atmosphere.pressure_altitude(p) - atmosphere.pressure_altitude(np.nanmedian(p[: max(5, min(50, p.size))]))
+    liftoff = events.detect_liftoff(t, accel_x, h_first)
+    pad = t < (liftoff if liftoff is not None else t[0] + 1.0)
+    if pad.sum() < 1 or not np.isfinite(p[pad]).any():
+        pad = t <= t[0] + 1.0
+    p_pad = float(np.nanmedian(p[pad]))
+    return atmosphere.pressure_altitude(p) - atmosphere.pressure_altitude(p_pad), p_pad
+
+
+def _range_check(name, y, log, spec, lines, warnings, report):
+    lo, hi = RANGES[name]
+    out = np.isfinite(y) & ((y < lo) | (y > hi))
+    if out.any():
+        k = int(np.flatnonzero(out)[0])
+        warnings.append(f"{log.source}: column {spec.describe()} ({name}): {int(out.sum())} values outside the physical range "
+                        f"{lo:g} to {hi:g} {CANONICAL[name]} are treated as missing (first at row {int(lines[k])})")
+        y = np.where(out, np.nan, y)
+    report["out_of_range"] = int(out.sum())
+    return y
+
+
+def _defect(name, y, t, flight, liftoff, apogee_time):
+    """Return why channel ``name`` cannot be trusted, or None."""
+    if not np.isfinite(y).any():
+        return "no values"
+    if flight.sum() >= 10 and np.isfinite(y[flight]).sum() >= 10:
+        flat = events.mode_fraction(y[flight])
+        if flat > FLAT_LIMIT:
+            return f"stuck: one value ({_mode(y[flight]):g}) makes up {100 * flat:.0f}% of the flight's samples"
+    if name == "pitch_rate" and liftoff is not None and apogee_time is not None:
+        up = (t >= liftoff) & (t <= apogee_time) & np.isfinite(y)
+        if up.sum() > 10:
+            turn = float(np.trapezoid(y[up], t[up]))
+            if abs(turn) > 2 * np.pi:
+                return f"implausible: it integrates to {np.degrees(turn):.0f} deg of pitch between liftoff and apogee"
+    if name == "accel_x" and liftoff is not None:
+        boost = (t >= liftoff) & (t <= liftoff + 0.5) & np.isfinite(y)
+        if boost.sum() >= 3 and np.median(y[boost]) < 1.5 * G0:
+            return f"implausible: it reads {np.median(y[boost]) / G0:.2f} g in the first 0.5 s after liftoff, where a boost exceeds 1.5 g"
+    return None
+
+
+def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, progress=None) -> IngestResult:
+    """Read, convert and check a log; return the telemetry columns and metadata."""
+    if rate_hz is not None and (not np.isfinite(rate_hz) or rate_hz <= 0 or rate_hz > 10000):
+        raise UsageError(f"--rate: expected a sample rate from 0 to 10000 Hz, got {rate_hz:g}")
+    cmap = load_map(map_path) if map_path is not None else None
+    log = read_log(log_path)
+    fallbacks = {}
+    fmt = None
+    if cmap is None:
+        fmt = recognise(log)
+        if fmt is None:
+            raise InputError("no column map given and the log's format is not one rocketid recognises (AltOS CSV); "
+                             "pass --map MAP.toml (see the README's 'Writing a column map')", file=log.source)
+        cmap, fallbacks = fmt.column_maps(log.header)
+    if progress:
+        progress(0.3, "converting")
+    warnings: list = []
+    raw = {name: _values(log, spec) for name, spec in cmap.columns.items()}
+    alt = {name: _values(log, spec) for name, spec in fallbacks.items()}
+    keep = _check_time(log, cmap.columns["time"], raw["time"], warnings)
+    raw = {k: v[keep] for k, v in raw.items()}
+    alt = {k: v[keep] for k, v in alt.items()}
+    lines = log.lines[keep]
+    t = raw["time"]
+    if t.size < 2:
+        raise InputError("the log has fewer than two distinct times", file=log.source)
+
+    report = {}
+    pad_pressure = None
+    spec_alt = cmap.columns["altitude"]
+    if spec_alt.pressure:
+        raw["altitude"], pad_pressure = _pressure_altitude(raw["altitude"], t, raw.get("accel_x"))
+    for name in list(raw):
+        if name == "time":
+            continue
+        spec = cmap.columns[name]
+        report[name] = {"source": spec.describe(), "unit": spec.unit, "status": "ok"}
+        raw[name] = _range_check(name, raw[name], log, spec, lines, warnings, report[name])
+        report[name]["missing"] = int((~np.isfinite(raw[name])).sum())
+    for name, y in alt.items():
+        alt[name] = _range_check(name, y, log, fallbacks[name], lines, [], {})
+
+    # Events from the altitude alone first, so that a corrupt accelerometer cannot hide liftoff.
+    liftoff_alt = events.detect_liftoff(t, None, raw["altitude"])
+    apogee_time, apogee = events.detect_apogee(t, raw["altitude"])
+    flight = t >= (liftoff_alt if liftoff_alt is not None else t[0])
+    for name in [n for n in raw if n != "time"]:
+        why = _defect(name, raw[name], t, flight, liftoff_alt, apogee_time)
+        if why is None:
+            continue
+        spec = cmap.columns[name]
+        if name in alt and _defect(name, alt[name], t, flight, liftoff_alt, apogee_time) is None:
+            warnings.append(f"{log.source}: column {spec.describe()} ({name}) is {why}; using {fallbacks[name].describe()} instead")
+            report[name] = {**report[name], "status": "replaced", "reason": why, "source": fallbacks[name].describe(),
+                            "unit": fallbacks[name].unit, "replaced": spec.describe()}
+            raw[name] = alt[name]
+            continue
+        if name in REQUIRED:
+            raise InputError(f"{name} is {why}; the log cannot be used without it", file=log.source, column=spec.describe().strip("'"))
+        warnings.append(f"{log.source}: column {spec.describe()} ({name}) is {why}; the channel is dropped")
+        report[name] = {**report[name], "status": "dropped", "reason": why}
+        del raw[name]
+
+    liftoff = events.detect_liftoff(t, raw.get("accel_x"), raw["altitude"])
+    burnout = events.detect_burnout(t, raw.get("accel_x"), liftoff)
+    if liftoff is None:
+        warnings.append(f"{log.source}: no liftoff found (no sustained 2 g, no sustained 20 m climb)")
+    gaps = events.find_gaps(t)
+    native_rate = 1.0 / float(np.median(np.diff(t)))
+    columns = {"time": t}
+    columns.update({name: raw[name] for name in CANONICAL if name in raw and name != "time"})
+    if rate_hz is not None:
+        if progress:
+            progress(0.7, "resampling")
+        grid, res = resample(t, {k: v for k, v in columns.items() if k != "time"}, rate_hz, gaps)
+        columns = {"time": grid, **res}
+    metadata = {
+        "source_format": fmt.NAME if fmt is not None else ("Parquet" if log.kind == "parquet" else "CSV"),
+        "column_map": cmap.source,
+        "channels": report,
+        "liftoff_time": liftoff,
+        "burnout_time": burnout,
+        "apogee_time": apogee_time,
+        "apogee": apogee,
+        "native_rate_hz": native_rate,
+        "rate_hz": rate_hz,
+        "rows_read": log.n_rows,
+        "rows_written": int(columns["time"].size),
+        "duplicates_dropped": int((~keep).sum()),
+        "gaps": [{"start": a, "end": b, "duration": b - a} for a, b in gaps],
+        "pad_pressure": pad_pressure,
+        "warnings": warnings,
+    }
+    if vehicle is not None:
+        metadata["vehicle"] = vehicle.to_metadata()
+    return IngestResult(columns=columns, metadata=metadata, warnings=warnings, channels=report)
+
+
+def run(log_path, output, map_path=None, vehicle=None, vehicle_path=None, rate_hz=None, progress=None) -> IngestResult:
+    """Ingest ``log_path`` and write the telemetry table to ``output`` (atomically)."""
+    result = ingest(log_path, map_path, vehicle, rate_hz, progress)
+    inputs = [input_record(log_path)]
+    if map_path is not None:
+        inputs.append(input_record(map_path))
+    if vehicle_path is not None:
+        inputs.append(input_record(vehicle_path))
+    settings = {"log": str(log_path), "map": None if map_path is None else str(map_path),
+                "vehicle": None if vehicle_path is None else str(vehicle_path), "rate_hz": rate_hz}
+    write_table(output, result.columns, "telemetry", "ingest", settings, inputs, result.metadata)
+    return result

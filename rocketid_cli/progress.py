@@ -10,6 +10,7 @@ class Progress:
     """Report the fraction done of one task; use as a context manager."""
 
     every = 2.0  # s of wall time between plain lines
+    after = 1.0  # s of wall time before the first plain line: quick work (and early errors) print none
 
     def __init__(self, description: str, quiet: bool = False, stream=None):
         self.description = description
@@ -20,6 +21,8 @@ class Progress:
         self._last_plain = -float("inf")
 
     def __enter__(self):
+        self._start = time.monotonic()
+        self._printed = False
         if not self.quiet and self.stream.isatty():
             from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeElapsedColumn
 
@@ -39,13 +42,14 @@ class Progress:
             self._bar.update(self._task, completed=fraction)
             return
         now = time.monotonic()
-        if now - self._last_plain >= self.every:
+        if now - self._start >= self.after and now - self._last_plain >= self.every:
             self._last_plain = now
+            self._printed = True
             print(f"{self.description}: {note or f'{100 * fraction:.0f}%'}", file=self.stream, flush=True)
 
     def __exit__(self, *exc):
         if self._bar is not None:
             self._bar.__exit__(*exc)
-        elif not self.quiet and exc[0] is None:
+        elif self._printed and exc[0] is None:
             print(f"{self.description}: done", file=self.stream, flush=True)
         return False

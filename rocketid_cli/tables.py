@@ -70,7 +70,7 @@ def parse_tag(tag) -> tuple[str, int, int]:
 
 def load_schema(name: str) -> Schema:
     """Return the schema ``name`` shipped with the package."""
-    data = json.loads((resources.files("rocketid_cli.schemas") / f"{name}.json").read_text(encoding="utf-8"))
+    data = json.loads(resources.files("rocketid_cli").joinpath("schemas", f"{name}.json").read_text(encoding="utf-8"))
     tname, major, minor = parse_tag(data["schema"])
     cols = {c["name"]: Column(c["name"], c["unit"], bool(c.get("required", False)), c.get("description", "")) for c in data["columns"]}
     patterns = tuple(

@@ -47,3 +47,23 @@ def default_flight():
 def noiseless_flight():
     """The default vehicle with noise off, sampled at 100 Hz, every channel logged."""
     return simulate(vehicle_from_text(noiseless_text()), seed=0, rate_hz=100.0)
+
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
+
+
+@pytest.fixture(scope="session")
+def vendor():
+    """The sample-log writer (scripts/make_sample_logs.py) as a module."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_sample_logs", SCRIPTS / "make_sample_logs.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def excited_flight():
+    """The default vehicle with doublets at 50 Hz, seed 2 (the excited sample log's flight)."""
+    return simulate(default_vehicle(), seed=2, rate_hz=50.0, excitation=True)

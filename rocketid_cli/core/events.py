@@ -51,14 +51,30 @@ def detect_liftoff(t, accel_x=None, altitude=None):
 
 
 def detect_burnout(t, accel_x, liftoff):
-    """Return the burnout time (s) or None: after liftoff, the first time the axial specific
-    force turns negative (drag only) and stays negative for 0.3 s."""
+    """Return the burnout time (s) or None.
+
+    After liftoff, the axial specific force turns negative once thrust falls below drag and
+    stays negative for 0.3 s; the motor's tail-off ends where the deceleration is greatest,
+    so burnout is the first time, within 1 s of that crossing, that the 0.1 s moving average
+    of a_x comes within 3 % of its minimum there.
+    """
     if accel_x is None or liftoff is None:
         return None
     after = t > liftoff + 0.1
     a = np.where(np.isfinite(accel_x), accel_x, np.inf)
     i = _sustained(t, after & (a < 0.0), 0.3)
-    return None if i is None else float(t[i])
+    if i is None:
+        return None
+    window = (t >= t[i]) & (t <= t[i] + 1.0) & np.isfinite(accel_x)
+    idx = np.flatnonzero(window)
+    dt = float(np.median(np.diff(t[idx]))) if idx.size > 1 else 0.1
+    n = max(1, int(round(0.1 / dt)))
+    smooth = np.convolve(accel_x[idx], np.ones(n) / n, mode="same") if idx.size >= n else accel_x[idx]
+    core = slice(n // 2, idx.size - n // 2) if idx.size > n else slice(None)
+    smooth = smooth[core]
+    floor = smooth.min()
+    k = idx[core][int(np.flatnonzero(smooth <= floor + 0.03 * abs(floor))[0])]
+    return float(t[k])
 
 
 def detect_apogee(t, altitude):

@@ -10,7 +10,6 @@ sample, are missing: a gap stays a gap.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from .events import in_gaps
 
@@ -56,6 +55,8 @@ def resample(t, columns, rate_hz, gaps):
                 continue
             filled = np.interp(ts, ts[ok], ys[ok])
             if rate_hz < native and ts.size > 27:
+                from scipy import signal  # imported here: it costs 0.6 s, and only downsampling needs it
+
                 fine = uniform_grid(ts[0], ts[-1], native)
                 yf = np.interp(fine, ts, filled)
                 sos = signal.butter(4, 0.4 * rate_hz, fs=native, output="sos")

@@ -44,9 +44,15 @@ class RawLog:
             hint = f" (did you mean '{close[0]}'?)" if close else ""
             raise InputError(f"mapped column not in the log{hint}; the log has: {_preview(self.header)}", file=self.source, column=name)
         raw = self.cells[name]
+        values = None
         if raw.dtype.kind in "fiub":
             values = raw.astype(float)
         else:
+            try:  # the fast path: every cell a number (float() takes spaces and "nan")
+                values = raw.astype(float)
+            except ValueError:
+                values = None
+        if values is None:
             stripped = pd.Series(raw, dtype=object).str.strip()
             values = pd.to_numeric(stripped, errors="coerce").to_numpy(dtype=float)
             bad = np.isnan(values) & ~stripped.str.lower().isin(_MISSING).to_numpy()
@@ -97,7 +103,8 @@ def read_csv(path) -> RawLog:
     """Read a CSV log (see the module docstring)."""
     source = str(path)
     try:
-        data = open(path, "rb").read()
+        with open(path, "rb") as f:
+            data = f.read()
     except OSError as exc:
         raise InputError(f"cannot read the log ({exc.strerror})", file=source) from None
     text = _decode(data, source)

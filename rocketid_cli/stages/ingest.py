@@ -35,6 +35,8 @@ RANGES = {
     "elevator": (-np.pi / 4, np.pi / 4),
     "mass": (0.0, 10000.0),
 }
+# Sensors whose readings always move in flight; a constant mass, or a fin held at zero, is not a fault.
+NOISY = ("altitude", "accel_x", "accel_y", "velocity", "pitch_rate", "pitch", "alpha")
 FLAT_LIMIT = 0.5  # a channel in which one value makes up more of the flight's samples is stuck
 
 
@@ -105,8 +107,8 @@ def _range_check(name, y, log, spec, lines, warnings, report):
 def _defect(name, y, t, flight, liftoff, apogee_time):
     """Return why channel ``name`` cannot be trusted, or None."""
     if not np.isfinite(y).any():
-        return "no values"
-    if flight.sum() >= 10 and np.isfinite(y[flight]).sum() >= 10:
+        return "empty (no values)"
+    if name in NOISY and flight.sum() >= 10 and np.isfinite(y[flight]).sum() >= 10:
         flat = events.mode_fraction(y[flight])
         if flat > FLAT_LIMIT:
             return f"stuck: one value ({_mode(y[flight]):g}) makes up {100 * flat:.0f}% of the flight's samples"

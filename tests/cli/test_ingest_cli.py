@@ -1,0 +1,63 @@
+"""The issue's corpus of bad inputs: each exits 2 with one line naming file, column or row, and leaves nothing."""
+
+import subprocess
+import sys
+
+import pytest
+
+CMD = [sys.executable, "-m", "rocketid_cli", "ingest"]
+MAP = '[columns.time]\nname = "Time (ms)"\nunit = "ms"\n[columns.altitude]\nname = "Alt (ft)"\nunit = "ft"\n[columns.accel_x]\nname = "Acc X (g)"\nunit = "g"\n'
+HEADER = '# logger v1\n"Time (ms)","Alt (ft)","Acc X (g)"\n'
+GOOD_ROWS = "".join(f"{10 * i},{i * 0.5:.1f},{1 + 0.01 * (i % 7):.2f}\n" for i in range(50))
+
+CASES = {
+    "empty file": ({"log.csv": ""}, "log.csv: the file is empty; expected a CSV log with a header row"),
+    "header only": ({"log.csv": HEADER}, "log.csv: a header row (line 2) but no data rows"),
+    "mapped column missing": ({"log.csv": HEADER.replace("Alt (ft)", "Height") + GOOD_ROWS},
+                              "log.csv: column 'Alt (ft)': mapped column not in the log; the log has: Time (ms), Height, Acc X (g)"),
+    "unknown unit": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ft"', 'unit = "fathomz"')},
+                     "map.toml: column 'altitude': unknown unit 'fathomz'; expected a unit such as m, ft, ms, g, deg/s"),
+    "text in a numeric cell": ({"log.csv": HEADER + GOOD_ROWS.replace("100,5.0", "100,five", 1)},
+                               "log.csv: row 13, column 'Alt (ft)': expected a number, got 'five'"),
+    "time going backwards": ({"log.csv": HEADER + GOOD_ROWS.replace("\n200,", "\n150,", 1)},
+                             "log.csv: row 23, column 'Time (ms)': time goes backwards (0.15 s after 0.19 s); expected increasing time"),
+    "NaN time": ({"log.csv": HEADER + GOOD_ROWS.replace("\n300,", "\nnan,", 1)},
+                 "log.csv: row 33, column 'Time (ms)': time is missing; expected a number in every row"),
+    "binary garbage": ({"log.csv": bytes(range(256)) * 20},
+                       "log.csv: binary data, not a text CSV log (or a Parquet file); expected comma-separated text"),
+    "malformed TOML": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": "[columns.time\nname = 1"}, "map.toml: not valid TOML"),
+    "unknown canonical column": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP + '[columns.airbrake]\nname = "AB"\nunit = "deg"\n'},
+                                 "map.toml: unknown canonical column 'airbrake'; expected one of: time, altitude, accel_x"),
+    "ragged row": ({"log.csv": HEADER + GOOD_ROWS.replace("\n400,", "\n400,1,", 1)},
+                   "log.csv: row 43: expected 3 fields as in the header (line 2), got 4"),
+    "missing log": ({}, "nolog.csv: log file not found"),
+    "missing map": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": None}, "map.toml: column map not found"),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_bad_input_exits_2_naming_where_and_leaves_nothing(tmp_path, case):
+    files, message = CASES[case]
+    files = {"map.toml": MAP, **files}
+    for name, content in files.items():
+        if content is None:
+            continue
+        path = tmp_path / name
+        path.write_bytes(content) if isinstance(content, bytes) else path.write_text(content)
+    log = "log.csv" if "log.csv" in files else "nolog.csv"
+    before = sorted(p.name for p in tmp_path.iterdir())
+    r = subprocess.run([*CMD, log, "--map", "map.toml", "-o", "out.parquet"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1, r.stderr
+    assert message in lines[0], f"expected {message!r}, got {lines[0]!r}"
+    assert "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # no output, no temporary file
+
+
+def test_ingest_prints_a_summary(tmp_path):
+    (tmp_path / "log.csv").write_text(HEADER + GOOD_ROWS)
+    (tmp_path / "map.toml").write_text(MAP)
+    r = subprocess.run([*CMD, "log.csv", "--map", "map.toml", "-o", "t.parquet", "--rate", "50"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("wrote t.parquet: 25 rows, 0.00 to 0.48 s (CSV); channels altitude, accel_x")

@@ -1,0 +1,170 @@
+import json
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from rocketid_cli.core import atmosphere
+from rocketid_cli.errors import InputError
+from rocketid_cli.stages.ingest import ingest, run
+from rocketid_cli.tables import read_table
+
+MAP = """[columns.time]
+name = "Time (ms)"
+unit = "ms"
+[columns.altitude]
+name = "Alt (ft)"
+unit = "ft"
+[columns.accel_x]
+name = "Acc X (g)"
+unit = "g"
+"""
+
+
+def test_vendor_log_normalises_to_its_truth(tmp_path, vendor, excited_flight):
+    # The excited sample flight written as a vendor CSV (ft, g, deg/s, four fins in deg) must
+    # come back within sensor noise and rounding of the simulation's truth.
+    c = excited_flight.columns
+    log, cmap = tmp_path / "flight.csv", tmp_path / "map.toml"
+    vendor.write_vendor_csv(c, log, 50.0)
+    cmap.write_text(vendor.MAP)
+    result = ingest(log, cmap)
+    out = result.columns
+    np.testing.assert_allclose(out["time"], c["time"], atol=1e-9)
+    checks = {  # channel: (truth column, tolerance: 5 sigma of the sensor noise + rounding)
+        "altitude": ("true_altitude", 5 * 1.0 + 0.01),
+        "velocity": ("true_velocity", 5 * 0.3 + 0.01),
+        "accel_x": ("true_accel_x", 5 * 0.05 + 1e-4),
+        "accel_y": ("true_accel_y", 5 * 0.05 + 1e-4),
+        "pitch_rate": ("true_pitch_rate", 5 * 0.002 + 1e-5),
+        "pitch": ("true_pitch", 5 * 0.002 + 1e-5),
+        "elevator": ("true_elevator", 5 * 0.001 + 1e-5),
+    }
+    for name, (truth, tol) in checks.items():
+        err = np.abs(out[name] - c[truth]).max()
+        assert err < tol, f"{name}: expected within {tol} of the truth, got {err:.4g}"
+    # The four fins mix back into the logged elevator exactly (up to the CSV's 4 decimals in deg).
+    np.testing.assert_allclose(out["elevator"], c["elevator"], atol=1e-4 * np.pi / 180)
+    np.testing.assert_allclose(out["mass"], c["mass"], rtol=1e-4)
+    m = result.metadata
+    assert m["liftoff_time"] == pytest.approx(excited_flight.summary["liftoff_time"], abs=0.05)
+    assert m["burnout_time"] == pytest.approx(excited_flight.summary["burnout_time"], abs=0.1)
+    assert m["apogee_time"] == pytest.approx(excited_flight.summary["apogee_time"], abs=0.5)
+    assert m["gaps"] == [] and m["duplicates_dropped"] == 0 and result.warnings == []
+
+
+def _csv(tmp_path, rows, header='"Time (ms)","Alt (ft)","Acc X (g)"', name="log.csv"):
+    path = tmp_path / name
+    path.write_text("# a logger\n" + header + "\n" + "\n".join(rows) + "\n")
+    (tmp_path / "map.toml").write_text(MAP)
+    return path, tmp_path / "map.toml"
+
+
+def test_duplicates_are_dropped_with_a_count_and_gaps_stay_gaps(tmp_path):
+    t = list(range(0, 2000, 10)) + list(range(3000, 4000, 10))  # a 1 s gap
+    rows = [f"{ms},{ms / 100:.2f},{1 + 0.01 * np.sin(ms):.5f}" for ms in t]  # a live accelerometer, not a stuck one
+    rows.insert(5, rows[4])
+    rows.insert(9, rows[8])
+    log, cmap = _csv(tmp_path, rows)
+    result = ingest(log, cmap)
+    assert result.metadata["duplicates_dropped"] == 2
+    assert "2 rows repeat the previous timestamp and were dropped (first at row 8)" in result.warnings[0]
+    assert result.metadata["gaps"] == [{"start": 1.99, "end": 3.0, "duration": pytest.approx(1.01)}]
+    # Resampled at 50 Hz, nothing is invented inside the gap.
+    res = ingest(log, cmap, rate_hz=50.0).columns
+    inside = (res["time"] > 1.99) & (res["time"] < 3.0)
+    assert inside.sum() == 50 and np.isnan(res["altitude"][inside]).all()
+    assert np.isfinite(res["altitude"][~inside]).all()
+
+
+def test_downsampling_is_anti_aliased(tmp_path):
+    # A 31 Hz vibration on a 200 Hz accelerometer must not alias into a 10 Hz resample.
+    t = np.arange(0, 20, 0.005)
+    a = 1.0 + 0.5 * np.sin(2 * np.pi * 31.0 * t)
+    rows = [f"{ms:.0f},{np.sin(ms):.2f},{x:.6f}" for ms, x in zip(t * 1000, a)]  # on the pad
+    log, cmap = _csv(tmp_path, rows)
+    res = ingest(log, cmap, rate_hz=10.0).columns
+    core = (res["time"] > 1) & (res["time"] < 19)
+    assert np.abs(res["accel_x"][core] / 9.80665 - 1.0).max() < 0.01
+    naive = np.interp(res["time"], t, a)
+    assert np.abs(naive[core] - 1.0).max() > 0.2  # plain decimation would alias
+
+
+def test_out_of_range_values_are_reported_and_missing(tmp_path):
+    rows = [f"{ms},{ms / 100:.2f},{1 + 0.01 * np.sin(ms):.5f}" for ms in range(0, 1000, 10)]
+    rows[10] = "100,1.0,500.0"  # 500 g
+    log, cmap = _csv(tmp_path, rows)
+    result = ingest(log, cmap)
+    assert np.isnan(result.columns["accel_x"][10])
+    assert any("column 'Acc X (g)' (accel_x): 1 values outside the physical range -2000 to 2000 m/s^2" in w and "row 13" in w
+               for w in result.warnings)
+    assert result.channels["accel_x"]["out_of_range"] == 1
+
+
+def test_pressure_becomes_altitude_above_the_pad(tmp_path):
+    # A pad at 1200 m ASL; the log gives pressure in mbar.
+    t = np.arange(0, 30, 0.05)
+    h = 40.0 * np.clip(t - 5, 0, None) ** 1.5
+    p = atmosphere.pressure(1200.0 + h) / 100.0
+    a = np.where((t >= 5) & (t < 8), 6.0, np.where(t < 5, 1.0, -0.5)) + 0.001 * np.sin(37 * t)
+    path = tmp_path / "log.csv"
+    path.write_text("time;p;ax\n" + "\n".join(f"{x:.3f};{y:.5f};{z}" for x, y, z in zip(t, p, a)))
+    (tmp_path / "m.toml").write_text('[columns.time]\nname = "time"\nunit = "s"\n[columns.altitude]\nname = "p"\nunit = "mbar"\n'
+                                     '[columns.accel_x]\nname = "ax"\nunit = "g"\n')
+    result = ingest(path, tmp_path / "m.toml")
+    np.testing.assert_allclose(result.columns["altitude"], h, atol=0.05)
+    assert result.metadata["pad_pressure"] == pytest.approx(atmosphere.pressure(1200.0), rel=1e-6)
+    assert result.metadata["liftoff_time"] == pytest.approx(4.95, abs=0.06)
+    assert result.metadata["burnout_time"] == pytest.approx(8.0, abs=0.06)
+
+
+def test_parquet_logs_are_read(tmp_path):
+    t = np.arange(0, 10, 0.1)
+    pq.write_table(pa.table({"Time (ms)": t * 1000, "Alt (ft)": t * 3, "Acc X (g)": 1 + 0.01 * np.sin(t)}), tmp_path / "log.parquet")
+    (tmp_path / "map.toml").write_text(MAP)
+    out = ingest(tmp_path / "log.parquet", tmp_path / "map.toml").columns
+    np.testing.assert_allclose(out["altitude"], t * 3 * 0.3048)
+
+
+def test_written_file_has_metadata_and_vehicle(tmp_path, vendor, excited_flight):
+    from rocketid_cli.vehicle import default_vehicle
+
+    log, cmap = tmp_path / "f.csv", tmp_path / "map.toml"
+    vendor.write_vendor_csv(excited_flight.columns, log, 50.0)
+    cmap.write_text(vendor.MAP)
+    run(log, tmp_path / "t.parquet", cmap, default_vehicle(), None)
+    frame, meta = read_table(tmp_path / "t.parquet", "telemetry")
+    assert meta["command"] == "ingest" and meta["source_format"] == "CSV"
+    assert [i["path"] for i in meta["inputs"]] == [str(log), str(cmap)]
+    assert meta["vehicle"]["name"] == "default"
+    assert set(frame.columns) == {"time", "altitude", "velocity", "accel_x", "accel_y", "pitch_rate", "pitch", "elevator", "mass"}
+
+
+def test_unrecognised_log_without_a_map_is_refused(tmp_path):
+    log, _ = _csv(tmp_path, ["0,0,1"])
+    with pytest.raises(InputError, match="no column map given and the log's format is not one rocketid recognises"):
+        ingest(log)
+
+
+@settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture], deadline=None)
+@given(
+    st.lists(st.floats(-900.0, 90000.0), min_size=12, max_size=40, unique=True),
+    st.lists(st.floats(-500.0, 500.0), min_size=40, max_size=40, unique=True),
+    st.sampled_from([("ft", 0.3048), ("m", 1.0), ("km", 1000.0)]),
+    st.sampled_from([("g", 9.80665), ("m/s^2", 1.0), ("ft/s^2", 0.3048)]),
+    st.sampled_from([",", ";", "\t"]),
+)
+def test_any_csv_the_map_describes_ingests_to_the_direct_conversion(tmp_path_factory, h_si, a_si, alt_unit, acc_unit, delim):
+    tmp = tmp_path_factory.mktemp("prop")
+    h = np.array(h_si) / alt_unit[1]
+    a = np.array(a_si[: len(h_si)]) / acc_unit[1]
+    text = delim.join(['"T (s)"', '"Height"', '"Acc"']) + "\n"
+    text += "\n".join(delim.join([f"{0.01 * i:.2f}", repr(float(x)), repr(float(y))]) for i, (x, y) in enumerate(zip(h, a)))
+    (tmp / "log.csv").write_text(text)
+    (tmp / "m.toml").write_text(f'[columns.time]\nname = "T (s)"\nunit = "s"\n[columns.altitude]\nname = "Height"\nunit = "{alt_unit[0]}"\n'
+                                f'[columns.accel_x]\nname = "Acc"\nunit = "{acc_unit[0]}"\n')
+    out = ingest(tmp / "log.csv", tmp / "m.toml").columns
+    np.testing.assert_allclose(out["altitude"], h * alt_unit[1], rtol=1e-12)
+    np.testing.assert_allclose(out["accel_x"], a * acc_unit[1], rtol=1e-12, atol=1e-12)

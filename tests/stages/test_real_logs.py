@@ -1,0 +1,57 @@
+"""Real logs from real flight computers (../shared/flight_logs/); skipped where that folder is absent."""
+
+import numpy as np
+import pytest
+
+from rocketid_cli.stages.ingest import ingest
+
+from ..conftest import SHARED
+
+LOGS = SHARED / "flight_logs"
+MAPS = __import__("pathlib").Path(__file__).resolve().parents[1] / "maps"
+pytestmark = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/flight_logs is not here")
+
+TELEMETRUM = LOGS / "prometheus-2022" / "2022-06-24-serial-5115-flight-0001-TeleMetrum.csv"
+TELEMEGA = LOGS / "prometheus-2022" / "2022-06-24-serial-6583-flight-0003-TeleMega.csv"
+JACKPOT = LOGS / "ncsu-jackpot-1" / "jackpot_launch_1.csv"
+
+
+def test_telemetrum_is_recognised_and_reaches_the_published_apogee():
+    r = ingest(TELEMETRUM)
+    m = r.metadata
+    assert m["source_format"] == "AltOS CSV"
+    assert set(r.columns) == {"time", "altitude", "accel_x"}
+    # The team's flight card: apogee 3898 m.
+    assert abs(m["apogee"] / 3898.0 - 1) < 0.01, f"expected apogee within 1 % of 3898 m, got {m['apogee']:.0f} m"
+    assert -0.2 < m["liftoff_time"] < 0.1 and 4.0 < m["burnout_time"] < 5.5
+    # Pad-zeroed axial accelerometer + g: about 1 g on the pad, about 0 g (free fall) near apogee.
+    pad = r.columns["time"] < -0.2
+    assert np.median(r.columns["accel_x"][pad]) == pytest.approx(9.80665, abs=0.3)
+    assert m["duplicates_dropped"] > 0 and "repeat the previous timestamp" in r.warnings[0]
+
+
+def test_telemega_corrupt_imu_is_reported_channel_by_channel():
+    r = ingest(TELEMEGA)
+    ch = r.channels
+    assert ch["accel_x"]["status"] == "replaced" and ch["accel_x"]["source"] == "'acceleration'"
+    assert ch["accel_y"]["status"] == "dropped" and "stuck" in ch["accel_y"]["reason"]
+    assert ch["pitch_rate"]["status"] == "dropped" and "implausible" in ch["pitch_rate"]["reason"]
+    assert "pitch_rate" not in r.columns and "accel_y" not in r.columns
+    assert sum("gyro_pitch" in w for w in r.warnings) == 1
+    assert abs(r.metadata["apogee"] / 3898.0 - 1) < 0.01
+
+
+def test_jackpot_firm_log_with_a_tilted_imu_and_pressure_altitude():
+    r = ingest(JACKPOT, MAPS / "jackpot.toml")
+    m = r.metadata
+    # metadata.json: apogee 762.28 m; pad pressure 1015.14 mbar at the site's weather station.
+    assert abs(m["apogee"] / 762.28 - 1) < 0.02, f"expected apogee within 2 % of 762.28 m, got {m['apogee']:.1f} m"
+    assert m["pad_pressure"] == pytest.approx(101514.0, rel=0.005)
+    # The recovered body axis reads cos(20 deg) g on the 20 deg rod, and the boost is 5-9 g.
+    t, a = r.columns["time"], r.columns["accel_x"]
+    pad = t < m["liftoff_time"] - 1.0
+    assert np.median(a[pad]) / 9.80665 == pytest.approx(np.cos(np.radians(20.0)), abs=0.02)
+    boost = (t > m["liftoff_time"] + 0.2) & (t < m["burnout_time"] - 0.2)
+    assert 4.0 < np.median(a[boost]) / 9.80665 < 10.0
+    # The logger's buffer left a long gap before the flight: listed, not filled.
+    assert len(m["gaps"]) == 1 and m["gaps"][0]["duration"] > 1000

@@ -111,6 +111,44 @@ def ingest(
 
 
 @app.command()
+def identify(
+    telemetry: Path = typer.Argument(..., help="Telemetry Parquet file (from ingest or simulate)."),
+    output: Path = typer.Option(..., "--output", "-o", help="Identification Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the one recorded in the telemetry)."),
+    model: str = typer.Option("auto", "--model", help="auto, full, lumped or drag (CONTRACT.md)."),
+    start: Optional[float] = typer.Option(None, "--start", help="Window start, s (default: 0.5 s after burnout)."),
+    end: Optional[float] = typer.Option(None, "--end", help="Window end, s (default: the end of useful data)."),
+    estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias",
+                                                 help="Sensor bias states (default: on where the channels make them observable)."),
+    tuning: Optional[Path] = typer.Option(None, "--tuning", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Identify the aerodynamic parameters with the unscented Kalman filter.
+
+    Example: rocketid identify telemetry.parquet --model auto -o id.parquet
+    """
+
+    def work():
+        from .progress import Progress
+        from .stages import identify as stage
+
+        with Progress("identify", quiet) as progress:
+            result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress)
+        _warn(quiet, result.warnings)
+        m = result.metadata
+        _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
+        _say(quiet, f"window {m['window']['start']:.2f} to {m['window']['end']:.2f} s, {m['window']['steps']} steps; "
+                    f"converged at {'never' if m['converged_at'] is None else format(m['converged_at'], '.2f') + ' s'}")
+        for name, p in m["parameters"].items():
+            _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
+        for name, b in m["biases"].items():
+            _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
+
+    _guard(debug, work)
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),

@@ -21,7 +21,7 @@ CD0 = [0.42, 0.40, 0.39, 0.39, 0.40, 0.41, 0.44, 0.50, 0.62, 0.60]
 def coefficients(mach, alpha, elevator, cd0):
     pg = 1.0 / np.sqrt(max(1.0 - mach**2, 0.19))  # Prandtl-Glauert, capped near Mach 1
     cl = 10.0 * pg * alpha - 12.0 * alpha**3 + 6.0 * pg * elevator
-    cd = cd0 + 1.8 * alpha**2 + 0.6 * elevator**2
+    cd = cd0 + 1.8 * alpha**2
     cm = -1.3 * pg * alpha - 2.6 * pg * elevator + 3.0 * alpha**3
     cm_q = -8.0 * pg
     return cd, cl, cm, cm_q

@@ -20,7 +20,7 @@ def test_default_flight_is_like_the_papers_rocket(default_flight):
     assert s["burnout_time"] < 7.0, f"expected burnout before 7 s, got {s['burnout_time']:.2f} s"
     assert s["coast_duration"] >= 25.0, f"expected at least 25 s unpowered, got {s['coast_duration']:.1f} s"
     assert s["coast_max_load_factor"] <= 2.5, f"expected coast load factor <= 2.5 g, got {s['coast_max_load_factor']:.2f} g"
-    assert s["guidance_switch_time"] == pytest.approx(25.5)  # 25 s after ignition, ignition at 0.5 s
+    assert s["guidance_switch_time"] == pytest.approx(25.5)  # 23.5 s after ignition, ignition at 2 s
     assert default_flight.warnings == []
 
 
@@ -56,7 +56,7 @@ def test_logged_accelerations_are_the_contract_specific_force(noiseless_flight):
 
 def test_pad_and_rail_readings(noiseless_flight):
     c = noiseless_flight.columns
-    pad = c["time"] < 0.5
+    pad = c["time"] < 2.0
     elevation = np.radians(70.0)
     np.testing.assert_allclose(c["accel_x"][pad], G0 * np.sin(elevation), rtol=1e-6)
     np.testing.assert_allclose(c["accel_y"][pad], G0 * np.cos(elevation), rtol=1e-6)
@@ -159,7 +159,7 @@ def test_written_file_records_vehicle_and_events(tmp_path):
     stage.run(out, v, [], seed=2)
     frame, meta = read_table(out, "telemetry")
     assert meta["command"] == "simulate" and meta["settings"]["seed"] == 2
-    assert meta["burnout_time"] == pytest.approx(6.0) and 0.5 < meta["liftoff_time"] < 0.6
+    assert meta["burnout_time"] == pytest.approx(6.5) and 2.0 < meta["liftoff_time"] < 2.1  # ignition at 2 s
     assert meta["vehicle"]["toml"] == v.toml_text and "csv" in meta["vehicle"]["aero_table"]
     assert meta["warnings"] == ["the flight had not landed by max_time = 12 s; the log ends there"]
     assert frame["time"].iloc[-1] == pytest.approx(12.0)

@@ -119,7 +119,7 @@ def test_default_vehicle_and_metadata_round_trip():
     assert again.toml_text == v.toml_text and again.mass == v.mass
     np.testing.assert_array_equal(again.aero_table.values, v.aero_table.values)
     assert v.aero_table.present == ("mach", "alpha", "elevator")
-    assert "switch_time = 25.0" in default_vehicle_text()
+    assert v.controller.switch_time + v.launch.pad_time == 25.5  # the guidance switch, as in the paper
 
 
 def test_table_file_read_from_disk(tmp_path):

@@ -121,6 +121,7 @@ def identify(
     estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias",
                                                  help="Sensor bias states (default: on where the channels make them observable)."),
     tuning: Optional[Path] = typer.Option(None, "--tuning", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
+    smooth: bool = typer.Option(False, "--smooth", help="Also run an unscented RTS smoother (offline); reported apart."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
@@ -134,7 +135,7 @@ def identify(
         from .stages import identify as stage
 
         with Progress("identify", quiet) as progress:
-            result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress)
+            result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth)
         _warn(quiet, result.warnings)
         m = result.metadata
         _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
@@ -144,6 +145,10 @@ def identify(
             _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
         for name, b in m["biases"].items():
             _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
+        if m["smoothed"]:
+            _say(quiet, "smoothed (offline, window mean):")
+            for name, p in m["smoothed"]["parameters"].items():
+                _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}")
 
     _guard(debug, work)
 

@@ -44,13 +44,16 @@ class FilterResult:
     repairs: list = field(default_factory=list)
     diverged_at: float | None = None
     diverged_why: str = ""
+    P_history: np.ndarray | None = None  # (K, n, n) posterior covariances, kept for the smoother
 
 
-def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None):
+def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None,
+        keep_covariance=False):
     """Filter the readings ``Z`` (K, m; NaN = missing) taken at times ``t`` (K,).
 
     ``elevator`` and ``mass`` are (K,) and held over each interval; ``Q_rate`` (n, n) is the
     process noise per second (Q = Q_rate dt); ``R_diag`` (m,) the measurement variances.
+    ``keep_covariance`` stores every posterior P for the smoother (K n² floats).
     """
     K, m = Z.shape
     n = layout.n
@@ -67,6 +70,8 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     window = []
     high_since = None
     result = FilterResult(t, xs, stds, P, innov, nis, used, rejected, repairs)
+    if keep_covariance:
+        result.P_history = np.empty((K, n, n))
     for k in range(K):
         where = f" at t = {t[k]:.3f} s"
         if k > 0:
@@ -97,6 +102,8 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
                 used[k] = sel.size
         xs[k] = x
         stds[k] = np.sqrt(np.maximum(np.diag(P), 0.0))
+        if keep_covariance:
+            result.P_history[k] = P
         if not np.isfinite(x).all() or not np.isfinite(P).all():
             result.diverged_at, result.diverged_why = float(t[k]), "the state became non-finite"
             break

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import events, filter as ukf_filter, idmodels
+from ..core import events, filter as ukf_filter, idmodels, smoother
 from ..core.atmosphere import G0, isa
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
@@ -257,8 +257,11 @@ def _initial_state(layout, frame, k0, k1, sigma_alt):
             np.array([3 * sigma_alt, sig_v, 0.02 if pitch0 is not None else 0.1, 0.03, 0.02]))
 
 
+SMOOTH_MAX_FLOATS = 50_000_000  # the smoother keeps K n² floats (400 MB); longer logs are refused
+
+
 def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,
-             progress=None) -> IdentifyResult:
+             progress=None, smooth=False) -> IdentifyResult:
     """Identify the aerodynamic parameters from a telemetry file; return the table and metadata."""
     if model not in ("auto", "full", "lumped", "drag"):
         raise UsageError(f"--model: expected auto, full, lumped or drag, got {model!r}")
@@ -350,8 +353,12 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
     R_diag = np.array([R[c] ** 2 for c in channels])
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
-    result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), np.diag(np.square(q)),
-                            R_diag, settings, progress)
+    if smooth and t.size * layout.n**2 > SMOOTH_MAX_FLOATS:
+        raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
+                         f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
+    Q_rate = np.diag(np.square(q))
+    result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
+                            R_diag, settings, progress, keep_covariance=smooth)
     if result.diverged_at is not None:
         raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
                          "(check the window, the channels' units and signs, or give measurement noise in --tuning)", file=telemetry_path)
@@ -363,6 +370,10 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
 
     columns = _columns(layout, result, t, elevator, mass, airframe, channels)
     summary = _summary(layout, result, t)
+    smoothed = None
+    if smooth:
+        x_s, s_s = smoother.smooth(layout, airframe, t, result.x, result.P_history, elevator, mass, Q_rate, settings, progress)
+        smoothed = _smoothed(layout, x_s, s_s, t, elevator, airframe, columns)
     for p in params:
         if summary["parameters"][p]["rel_std_pct"] > 100 * CONVERGED_SIGMA * 4:
             warnings.append(f"{p} is poorly identified: relative sigma {summary['parameters'][p]['rel_std_pct']:.0f} %")
@@ -388,12 +399,13 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             "initial_state": dict(zip(layout.names, x0.tolist())),
             "initial_std": dict(zip(layout.names, sig0.tolist())),
         },
+        "smoothed": smoothed,
         "gate_rejections": result.rejected,
         "covariance_repairs": len(result.repairs),
         "warnings": warnings,
         "vehicle": vehicle.to_metadata(),
     }
-    settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias,
+    settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias, "smooth": smooth,
                      "vehicle": None if vehicle_path is None else str(vehicle_path), "tuning": None if tuning_path is None else str(tuning_path)}
     metadata["settings_resolved"] = settings_meta
     return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings), vehicle_inputs
@@ -419,6 +431,28 @@ def _columns(layout, result, t, elevator, mass, airframe, channels):
         cols[f"innov_{c}"] = result.innovations[:, j]
     cols["nis"] = result.nis
     return cols
+
+
+def _smoothed(layout, x_s, s_s, t, elevator, airframe, columns):
+    """Add the smoother's histories as smoothed_<name> columns; return its summary for the metadata.
+
+    The summary gives each parameter's smoothed estimate averaged over the window (a constant
+    parameter's best offline value) with the mean of its smoothed sigma.
+    """
+    for name in layout.dynamic + layout.params + tuple(f"bias_{b}" for b in layout.biases):
+        i = layout.index(name)
+        columns[f"smoothed_{name}"] = x_s[:, i]
+        if name in layout.params or name.startswith("bias_"):
+            columns[f"smoothed_{name}_std"] = s_s[:, i]
+    cl, cd, cm = idmodels.coefficients(layout, x_s, elevator, airframe)
+    columns["smoothed_cd"] = cd
+    if layout.model != "drag":
+        columns["smoothed_cl"], columns["smoothed_cm"] = cl, cm
+    return {
+        "method": "unscented Rauch-Tung-Striebel smoother over the filter's history (offline; the online filter above is the paper's method)",
+        "parameters": {name: {"value": float(np.mean(x_s[:, layout.index(name)])), "std": float(np.mean(s_s[:, layout.index(name)]))}
+                       for name in layout.params + tuple(f"bias_{b}" for b in layout.biases)},
+    }
 
 
 def _summary(layout, result, t):
@@ -461,9 +495,9 @@ def _summary(layout, result, t):
 
 
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,
-        progress=None) -> IdentifyResult:
+        progress=None, smooth=False) -> IdentifyResult:
     """Identify and write the identification table to ``output`` (atomically)."""
-    result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path, progress)
+    result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path, progress, smooth)
     inputs = [input_record(telemetry_path)] + vehicle_inputs + ([input_record(tuning_path)] if tuning_path else [])
     settings = result.metadata.pop("settings_resolved")
     write_table(output, result.columns, "identification", "identify", settings, inputs, result.metadata)

@@ -34,7 +34,7 @@ PARAM_WALK = 0.01  # parameters drift as a random walk of this fraction of |prio
 # cd0 follows the drag curve's Mach dependence (the drag model estimates nothing else), so it walks faster.
 WALK_FACTOR = {"cd0": 2.0}
 # Process noise of the dynamic states, one sigma per sqrt(s): model error of the equations.
-STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, "pitch_rate": 0.05, "flight_path": 0.002}
+STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, "pitch_rate": 0.05, "flight_path": 0.01}
 BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma of the turn-on bias
 BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s)
 NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.05, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4}
@@ -226,7 +226,50 @@ def detect_window(frame, meta, start, end):
     return float(start), float(end), "; ".join(reasons)
 
 
-def _initial_state(layout, frame, k0, k1, sigma_alt):
+def boost_reconstruction(frame, liftoff, t_start):
+    """Return (V, gamma) at ``t_start`` from the boost, or None: for logs without a speed channel.
+
+    The axial accelerometer reads (T - D)/m along the body; with zero lift the boost is the
+    point mass dV/dt = a_x - g sin(gamma), dgamma/dt = -(g/V) cos(gamma), dh/dt = V sin(gamma),
+    from rest at liftoff. The launch angle gamma_0 is the one whose altitude history best
+    matches the log's up to ``t_start`` (bounded 1-D search, scipy.optimize.minimize_scalar).
+    """
+    from scipy.optimize import minimize_scalar
+
+    t = frame["time"].to_numpy(dtype=float)
+    sel = (t >= liftoff) & (t <= t_start)
+    a = frame["accel_x"].to_numpy(dtype=float)[sel]
+    h = frame["altitude"].to_numpy(dtype=float)[sel]
+    ts = t[sel]
+    if ts.size < 10 or not np.isfinite(a).any():
+        return None
+    a = np.interp(ts, ts[np.isfinite(a)], a[np.isfinite(a)])
+    h0 = float(np.nanmedian(frame["altitude"].to_numpy(dtype=float)[t < liftoff])) if (t < liftoff).any() else float(h[0])
+
+    def fly(gamma0):
+        v, g_, alt = 0.0, gamma0, h0
+        out = np.empty(ts.size)
+        out[0] = alt
+        for i in range(1, ts.size):
+            dt = ts[i] - ts[i - 1]
+            v = max(v + (a[i - 1] - G0 * np.sin(g_)) * dt, 0.0)
+            if v > 30.0:  # off the rail: gravity turns the path
+                g_ = g_ - G0 * np.cos(g_) / v * dt
+            alt = alt + v * np.sin(g_) * dt
+            out[i] = alt
+        return out, v, g_
+
+    def cost(gamma0):
+        model, _, _ = fly(gamma0)
+        ok = np.isfinite(h)
+        return float(np.mean((model[ok] - h[ok]) ** 2))
+
+    best = minimize_scalar(cost, bounds=(np.radians(20.0), np.radians(90.0)), method="bounded", options={"xatol": 1e-4})
+    _, v, g_ = fly(best.x)
+    return (v, g_) if v > 20.0 else None
+
+
+def _initial_state(layout, frame, k0, k1, sigma_alt, boost=None):
     """Return (x0 dynamic part, sigmas): states from the first samples; gamma from dh/dt and V."""
     t = frame["time"].to_numpy(dtype=float)
     h = frame["altitude"].to_numpy(dtype=float)
@@ -240,6 +283,13 @@ def _initial_state(layout, frame, k0, k1, sigma_alt):
     first = lambda a: float(np.nanmedian(a)) if a is not None and np.isfinite(a).any() else None  # noqa: E731
     v0, pitch0, alpha0, rate0 = first(col("velocity")), first(col("pitch")), first(col("alpha")), first(col("pitch_rate"))
     sig_v = 1.0
+    if v0 is None and boost is not None:
+        v0, sig_v = boost[0], max(0.05 * boost[0], 5.0)
+        if pitch0 is None:
+            gamma0 = boost[1]
+            if layout.model == "drag":
+                return np.array([h0, v0, gamma0]), np.array([3 * sigma_alt, sig_v, 0.03])
+            return np.array([h0, v0, gamma0, 0.0, rate0 or 0.0]), np.array([3 * sigma_alt, sig_v, 0.05, 0.03, 0.02])
     if v0 is None:
         if pitch0 is not None:
             sin_g = np.sin(pitch0 - (alpha0 or 0.0))
@@ -312,7 +362,10 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             R[c], noise_source[c] = _mad_noise(sub[c].to_numpy(dtype=float), NOISE_FLOOR[c]), "estimated"
     # Priors: the tuning file, else the vehicle's table at the window's start, else generic.
     h0_site = float(np.nanmedian(sub["altitude"].to_numpy(dtype=float)[:3]))
-    x_dyn, s_dyn = _initial_state(layout, sub, 0, min(t.size, int(np.searchsorted(t, t[0] + 2.0))), R.get("altitude", 1.0))
+    boost = None
+    if not present(sub, "velocity") and meta.get("liftoff_time") is not None:
+        boost = boost_reconstruction(frame, meta["liftoff_time"], w0)
+    x_dyn, s_dyn = _initial_state(layout, sub, 0, min(t.size, int(np.searchsorted(t, t[0] + 2.0))), R.get("altitude", 1.0), boost)
     mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     priors = {}
@@ -397,6 +450,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             "gate_sigma": settings.gate,
             "max_substep": settings.max_substep,
             "initial_state": dict(zip(layout.names, x0.tolist())),
+            "initial_speed_from": "velocity channel" if present(sub, "velocity") else ("boost reconstruction" if boost else "altitude fit"),
             "initial_std": dict(zip(layout.names, sig0.tolist())),
         },
         "smoothed": smoothed,

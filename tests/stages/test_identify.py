@@ -1,0 +1,157 @@
+"""identify on simulated flights: models, window, robustness, outputs (accuracy is in tests/acceptance)."""
+
+import re
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rocketid_cli.errors import InputError, UsageError, WorkFailed
+from rocketid_cli.stages import identify as stage
+from rocketid_cli.stages import simulate as sim
+from rocketid_cli.tables import read_table, write_table
+from rocketid_cli.vehicle import default_vehicle
+
+from ..conftest import default_vehicle_text, vehicle_from_text
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    """The default flight (10 Hz, seed 3) written to telemetry."""
+    path = tmp_path_factory.mktemp("id") / "f.parquet"
+    sim.run(path, default_vehicle(), [], seed=3)
+    return path
+
+
+def _drop(src, dst, columns, edit=None):
+    """Copy a telemetry file without ``columns`` (and with ``edit(frame)`` applied)."""
+    frame, meta = read_table(src, "telemetry")
+    frame = frame.drop(columns=list(columns))
+    if edit is not None:
+        edit(frame)
+    extra = {k: v for k, v in meta.items() if k not in ("schema", "created_by", "command", "settings", "inputs")}
+    write_table(dst, {c: frame[c].to_numpy() for c in frame.columns}, "telemetry", "test", {}, [], extra)
+    return dst
+
+
+def test_outputs_follow_the_contract(flight, tmp_path):
+    out = tmp_path / "id.parquet"
+    stage.run(flight, out)
+    frame, meta = read_table(out, "identification")
+    assert meta["model"] == "full" and "auto:" in meta["model_reason"]
+    for col in ("time", "altitude", "velocity", "pitch", "alpha", "pitch_rate", "flight_path", "cl", "cd", "cm", "mach", "nis",
+                "cl_alpha", "cl_alpha_std", "cm_q", "cm_q_std", "innov_accel_x", "innov_pitch", "bias_accel_x", "bias_accel_x_std"):
+        assert col in frame.columns, col
+    assert "cl_alpha_star" not in frame.columns  # not carried by the full model
+    w = meta["window"]
+    assert w["start"] == pytest.approx(7.0) and w["end"] == pytest.approx(frame["time"].iloc[-1])
+    assert "burnout" in w["reason"]
+    p = meta["parameters"]["cd0"]
+    assert set(p) == {"value", "std", "rel_std_pct"} and p["rel_std_pct"] < 2
+    names = meta["correlation"]["names"]
+    corr = np.array(meta["correlation"]["matrix"])
+    assert corr.shape == (len(names), len(names)) and np.allclose(np.diag(corr), 1.0)
+    assert meta["converged_at"] is None or w["start"] < meta["converged_at"] < w["end"]
+    assert meta["biases"]["accel_y"]["source"].startswith("measured on the pad")
+    assert meta["tuning"]["priors"]["cl_alpha"]["source"].startswith("table at Mach")
+    assert meta["tuning"]["measurement_noise"]["altitude"]["sigma"] == pytest.approx(1.0, rel=0.2)  # simulate's 1 m
+    # NIS per channel averages about 1 for a consistent filter.
+    assert 0.5 < np.nanmean(frame["nis"]) < 2.0
+
+
+def test_a_passive_log_with_axial_acceleration_only_gets_the_drag_model(tmp_path):
+    # A passive rocket (no controller) logging only altitude and axial acceleration.
+    text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
+    path = tmp_path / "passive.parquet"
+    sim.run(path, vehicle_from_text(text), [], seed=7, rate_hz=20.0)
+    src = _drop(path, tmp_path / "axial.parquet", ["accel_y", "pitch_rate", "pitch", "elevator", "velocity"])
+    r, _ = stage.identify(src)
+    m = r.metadata
+    assert m["model"] == "drag" and "no accel_y or pitch_rate" in m["model_reason"]
+    assert set(m["parameters"]) == {"cd0"} and "cl" not in r.columns and "cm" not in r.columns
+    truth = pd.read_parquet(path)
+    ti = np.searchsorted(truth["time"].to_numpy(), r.columns["time"] - 1e-9)
+    sel = r.columns["time"] > m["window"]["start"] + 8
+    err = np.abs(r.columns["cd"][sel] / truth["true_cd"].to_numpy()[ti][sel] - 1)
+    assert np.median(err) < 0.02, f"expected the drag curve within 2 % (median), got {100 * np.median(err):.1f} %"
+    assert np.percentile(err, 95) < 0.06, f"expected the 95th percentile within 6 %, got {100 * np.percentile(err, 95):.1f} %"
+
+
+def test_without_an_elevator_the_delta_e_terms_are_left_out(flight, tmp_path):
+    src = _drop(flight, tmp_path / "passive.parquet", ["elevator"])
+    r, _ = stage.identify(src)
+    assert r.metadata["model"] == "full" and "passive" in r.metadata["model_reason"]
+    assert "cl_delta_e" not in r.metadata["parameters"] and "cm_delta_e" not in r.columns
+
+
+def test_forcing_a_model_that_needs_a_missing_channel_is_refused(flight, tmp_path):
+    src = _drop(flight, tmp_path / "nogyro.parquet", ["pitch_rate"])
+    with pytest.raises(InputError, match="column 'pitch_rate': the full model needs the pitch_rate channel"):
+        stage.identify(src, model="full")
+
+
+def test_lumped_model_carries_cl_alpha_star(flight):
+    r, _ = stage.identify(flight, model="lumped", end=25.0)
+    assert "cl_alpha_star" in r.metadata["parameters"] and "cl_alpha" not in r.columns
+    assert r.metadata["window"]["end"] == 25.0 and "--end" in r.metadata["window"]["reason"]
+
+
+def test_dropouts_skip_updates_and_spikes_are_gated(flight, tmp_path):
+    rng = np.random.default_rng(0)
+
+    def spoil(frame):
+        n = len(frame)
+        drop = rng.random(n) < 0.1
+        frame.loc[drop, "accel_x"] = np.nan
+        spikes = np.flatnonzero((frame["time"] > 15) & (rng.random(n) < 0.03))
+        frame.loc[spikes, "accel_y"] += 5.0  # half a g: far outside the noise
+        frame.attrs["spikes"] = spikes.size
+
+    src = _drop(flight, tmp_path / "spoilt.parquet", [], spoil)
+    r, _ = stage.identify(src)
+    assert r.metadata["gate_rejections"]["accel_y"] >= 3
+    assert np.isnan(r.columns["innov_accel_x"]).sum() >= 30  # no update where the reading is missing
+    clean, _ = stage.identify(flight)
+    for p in ("cl_alpha", "cd0"):
+        a, b = r.metadata["parameters"][p]["value"], clean.metadata["parameters"][p]["value"]
+        assert abs(a / b - 1) < 0.03, f"{p}: spoilt log gave {a:.4g}, clean {b:.4g}"
+
+
+def test_a_log_in_the_wrong_units_diverges_with_the_time(flight, tmp_path):
+    # Altitude in feet labelled as metres: no state explains altitude and speed together.
+    src = _drop(flight, tmp_path / "feet.parquet", [], lambda f: f.__setitem__("altitude", f["altitude"] * 3.28084))
+    with pytest.raises(WorkFailed, match=r"the filter diverged at t = \d+\.\d{3} s: the innovations stayed"):
+        stage.identify(src)
+
+
+def test_smoother_is_reported_apart(flight):
+    r, _ = stage.identify(flight, smooth=True)
+    assert "smoothed_cl_alpha" in r.columns and "smoothed_cd" in r.columns
+    assert set(r.metadata["smoothed"]["parameters"]) >= {"cl_alpha", "cd0"}
+    # The online filter's columns are untouched by the smoother.
+    plain, _ = stage.identify(flight)
+    np.testing.assert_array_equal(r.columns["cl_alpha"], plain.columns["cl_alpha"])
+
+
+def test_tuning_overrides_noise_and_priors(flight, tmp_path):
+    (tmp_path / "t.toml").write_text("[noise]\naltitude = 2.5\n[prior.cd0]\nvalue = 0.5\nstd = 0.2\n")
+    r, _ = stage.identify(flight, tuning_path=tmp_path / "t.toml")
+    t = r.metadata["tuning"]
+    assert t["measurement_noise"]["altitude"] == {"sigma": 2.5, "unit": "m", "source": "tuning"}
+    assert t["priors"]["cd0"] == {"value": 0.5, "std": 0.2, "source": "tuning"}
+    (tmp_path / "bad.toml").write_text("[noise]\nbarometer = 1\n")
+    with pytest.raises(InputError, match="unknown key 'noise.barometer'"):
+        stage.identify(flight, tuning_path=tmp_path / "bad.toml")
+
+
+def test_a_window_too_short_is_refused(flight):
+    with pytest.raises(UsageError, match="shorter than 2 s"):
+        stage.identify(flight, start=10.0, end=11.0)
+
+
+def test_no_vehicle_is_refused(flight, tmp_path):
+    frame, meta = read_table(flight, "telemetry")
+    write_table(tmp_path / "anon.parquet", {c: frame[c].to_numpy() for c in frame.columns}, "telemetry", "test", {}, [],
+                {"burnout_time": meta["burnout_time"]})
+    with pytest.raises(InputError, match="no vehicle: pass --vehicle"):
+        stage.identify(tmp_path / "anon.parquet")

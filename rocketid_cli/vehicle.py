@@ -214,6 +214,7 @@ class Vehicle:
     excitation: ExcitationSpec
     sensors: SensorSpec
     truth: dict  # cd/cl/cm -> scale
+    launch_given: bool = False  # the file has a [launch] section (its elevation is then known)
 
     def to_metadata(self) -> dict:
         """Return a JSON-able record that :func:`vehicle_from_metadata` turns back into this vehicle."""
@@ -376,6 +377,7 @@ def parse_vehicle(text: str, source: str, table_loader) -> Vehicle:
         excitation=_excitation(top.sub("excitation")),
         sensors=_sensors(top.sub("sensors")),
         truth=_truth(top.sub("truth")),
+        launch_given="launch" in data,
     )
     top.finish()
     if vehicle.motor is not None and vehicle.motor.propellant_mass <= 0 and max(vehicle.motor.thrust) > 0:

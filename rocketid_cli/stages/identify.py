@@ -37,7 +37,9 @@ WALK_FACTOR = {"cd0": 2.0}
 STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, "pitch_rate": 0.05, "flight_path": 0.01}
 BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma of the turn-on bias
 BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s)
-NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.05, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4}
+# Floors of the measurement noise estimated from the data; a barometer's error is mostly lag
+# and pressure-port error, not white noise, so its floor is half a metre.
+NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.5, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4}
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
 CONVERGED_BAND = 0.05  # and its estimate stays within this fraction of its final value
 
@@ -68,7 +70,7 @@ def load_tuning(path) -> dict:
         raise InputError("tuning file not found", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
-    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "max_substep"),
+    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "max_substep", "divergence_nis"),
                "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
     for section, table in data.items():
         if section not in allowed:
@@ -205,12 +207,23 @@ def detect_window(frame, meta, start, end):
                              column="accel_x")
         start = burnout + 0.5
         reasons.append(f"start 0.5 s after burnout at {burnout:.2f} s")
+        # A barometer often reads a transient at burnout (the wake, ejection, airbrakes): the
+        # altitude drops below where it was at burnout, which a climbing rocket cannot do.
+        before = (t >= burnout - 0.5) & (t <= burnout)
+        if before.any() and np.isfinite(h[before]).any():
+            h_b = float(np.nanmax(h[before]))
+            low = np.flatnonzero((t > burnout) & (t <= burnout + 5.0) & (h < h_b - 10.0))
+            if low.size and t[low[-1]] + 0.5 > start:
+                start = float(t[low[-1]]) + 0.5
+                reasons.append(f"moved past the barometer's burnout transient (altitude under {h_b:.0f} m until {t[low[-1]]:.2f} s)")
     else:
         reasons.append("start from --start")
     if end is None:
         end, why = float(t[-1]), "end of the log"
         apogee_t = float(t[int(np.nanargmax(h))])
-        chute = np.flatnonzero((t > apogee_t) & (np.abs(ax) > 3 * G0))
+        # An ejection charge: a shock above 3 g from shortly before the barometric apogee on (the
+        # charge's own pressure pulse can move the barometer's maximum after it).
+        chute = np.flatnonzero((t > max(start + 1.0, apogee_t - 3.0)) & (np.abs(ax) > 3 * G0))
         if chute.size and t[chute[0]] < end:
             end, why = float(t[chute[0]]) - 0.5, f"a parachute (|a_x| > 3 g) at {t[chute[0]]:.2f} s"
         if present(frame, "velocity"):
@@ -226,34 +239,42 @@ def detect_window(frame, meta, start, end):
     return float(start), float(end), "; ".join(reasons)
 
 
-def boost_reconstruction(frame, liftoff, t_start):
+def boost_reconstruction(frame, liftoff, burnout, t_start, gamma0=None, rail_length=None):
     """Return (V, gamma) at ``t_start`` from the boost, or None: for logs without a speed channel.
 
     The axial accelerometer reads (T - D)/m along the body; with zero lift the boost is the
     point mass dV/dt = a_x - g sin(gamma), dgamma/dt = -(g/V) cos(gamma), dh/dt = V sin(gamma),
     from rest at liftoff. The launch angle gamma_0 is the one whose altitude history best
-    matches the log's up to ``t_start`` (bounded 1-D search, scipy.optimize.minimize_scalar).
+    matches the log's from liftoff to burnout (bounded 1-D search,
+    scipy.optimize.minimize_scalar); the same equations then carry V and gamma on to
+    ``t_start`` on the accelerometer alone (past any barometer transient at burnout). A
+    launch angle ``gamma0`` known from the vehicle's ``[launch] elevation_deg`` bounds the fit
+    to within 5 deg of it (a barometer lags in the boost, which biases a free fit low; thrust
+    and weathercocking make the effective angle differ a little from the rail's), and the
+    path starts to turn at ``rail_length`` along the rail (else at 30 m/s).
     """
     from scipy.optimize import minimize_scalar
 
     t = frame["time"].to_numpy(dtype=float)
     sel = (t >= liftoff) & (t <= t_start)
+    fit = t[sel] <= burnout
     a = frame["accel_x"].to_numpy(dtype=float)[sel]
     h = frame["altitude"].to_numpy(dtype=float)[sel]
     ts = t[sel]
-    if ts.size < 10 or not np.isfinite(a).any():
+    if ts.size < 10 or fit.sum() < 10 or not np.isfinite(a).any():
         return None
     a = np.interp(ts, ts[np.isfinite(a)], a[np.isfinite(a)])
     h0 = float(np.nanmedian(frame["altitude"].to_numpy(dtype=float)[t < liftoff])) if (t < liftoff).any() else float(h[0])
 
     def fly(gamma0):
-        v, g_, alt = 0.0, gamma0, h0
+        v, g_, alt, dist = 0.0, gamma0, h0, 0.0
         out = np.empty(ts.size)
         out[0] = alt
         for i in range(1, ts.size):
             dt = ts[i] - ts[i - 1]
             v = max(v + (a[i - 1] - G0 * np.sin(g_)) * dt, 0.0)
-            if v > 30.0:  # off the rail: gravity turns the path
+            dist += v * dt
+            if (dist >= rail_length) if rail_length is not None else (v > 30.0):  # off the rail: gravity turns the path
                 g_ = g_ - G0 * np.cos(g_) / v * dt
             alt = alt + v * np.sin(g_) * dt
             out[i] = alt
@@ -261,10 +282,11 @@ def boost_reconstruction(frame, liftoff, t_start):
 
     def cost(gamma0):
         model, _, _ = fly(gamma0)
-        ok = np.isfinite(h)
+        ok = np.isfinite(h) & fit
         return float(np.mean((model[ok] - h[ok]) ** 2))
 
-    best = minimize_scalar(cost, bounds=(np.radians(20.0), np.radians(90.0)), method="bounded", options={"xatol": 1e-4})
+    bounds = (np.radians(20.0), np.radians(90.0)) if gamma0 is None else (gamma0 - np.radians(5.0), min(gamma0 + np.radians(5.0), np.pi / 2))
+    best = minimize_scalar(cost, bounds=bounds, method="bounded", options={"xatol": 1e-4})
     _, v, g_ = fly(best.x)
     return (v, g_) if v > 20.0 else None
 
@@ -364,7 +386,11 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     h0_site = float(np.nanmedian(sub["altitude"].to_numpy(dtype=float)[:3]))
     boost = None
     if not present(sub, "velocity") and meta.get("liftoff_time") is not None:
-        boost = boost_reconstruction(frame, meta["liftoff_time"], w0)
+        burnout = meta.get("burnout_time") or events.detect_burnout(t_all, frame["accel_x"].to_numpy(dtype=float), meta["liftoff_time"])
+        if burnout is not None:
+            elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
+            rail = vehicle.launch.rail_length if vehicle.launch_given else None
+            boost = boost_reconstruction(frame, meta["liftoff_time"], burnout, w0, elevation, rail)
     x_dyn, s_dyn = _initial_state(layout, sub, 0, min(t.size, int(np.searchsorted(t, t[0] + 2.0))), R.get("altitude", 1.0), boost)
     mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None

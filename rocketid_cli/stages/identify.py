@@ -41,7 +41,8 @@ BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s
 # and pressure-port error, not white noise, so its floor is half a metre.
 NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.5, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4}
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
-CONVERGED_BAND = 0.05  # and its estimate stays within this fraction of its final value
+CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
+CONVERGED_HOLD = 2.0  # over this many seconds
 
 
 @dataclass
@@ -549,28 +550,33 @@ def _summary(layout, result, t):
     sub = corr[np.ix_(idx, idx)]
     pairs = [{"a": est[i], "b": est[j], "r": float(sub[i, j])} for i in range(len(est)) for j in range(i + 1, len(est))
              if abs(sub[i, j]) > 0.9]
-    # converged_at: from then on every well-identified force parameter (cl_*, cd*) has
-    # relative sigma under 5 % and stays within 5 % of its final value.
+    # converged_at: the first time from which every well-identified force parameter (cl_*, cd*)
+    # keeps its relative sigma under 5 % to the end of the window, and moves by less than 5 %
+    # over the next 2 s (steady, while still free to follow a slow Mach dependence).
     force = [n for n in layout.params if n.startswith(("cl", "cd")) and params[n]["rel_std_pct"] < 100 * CONVERGED_SIGMA]
     converged_at = None
     if force:
         ok = np.ones(t.size, dtype=bool)
         for n in force:
             i = layout.index(n)
-            final = result.x[-1, i]
-            good = (result.std[:, i] < CONVERGED_SIGMA * abs(final)) & (np.abs(result.x[:, i] - final) <= CONVERGED_BAND * abs(final))
-            ok &= good
-        bad = np.flatnonzero(~ok)
-        k = 0 if bad.size == 0 else int(bad[-1]) + 1
-        converged_at = float(t[k]) if k < t.size else None
+            x, sd = result.x[:, i], result.std[:, i]
+            sigma_ok = sd < CONVERGED_SIGMA * np.abs(x)
+            # sigma under the limit from each time to the end
+            ok &= np.flip(np.logical_and.accumulate(np.flip(sigma_ok)))
+            ahead = np.searchsorted(t, t + CONVERGED_HOLD, side="right")
+            steady = np.array([np.all(np.abs(x[k:ahead[k]] - x[k]) <= CONVERGED_BAND * abs(x[k])) for k in range(t.size)])
+            ok &= steady & (t + CONVERGED_HOLD <= t[-1])
+        k = np.flatnonzero(ok)
+        converged_at = float(t[k[0]]) if k.size else None
     return {
         "parameters": params,
         "correlation": {"names": est, "matrix": sub.tolist()},
         "high_correlations": pairs,
         "converged_at": converged_at,
-        "converged_definition": (f"the first time after which each of {', '.join(force) or 'no parameter'} (the force parameters "
+        "converged_definition": (f"the first time from which each of {', '.join(force) or 'no parameter'} (the force parameters "
                                  f"with final relative sigma under {100 * CONVERGED_SIGMA:g} %) keeps its relative sigma under "
-                                 f"{100 * CONVERGED_SIGMA:g} % and stays within {100 * CONVERGED_BAND:g} % of its final value"),
+                                 f"{100 * CONVERGED_SIGMA:g} % to the end of the window and moves by less than "
+                                 f"{100 * CONVERGED_BAND:g} % over the next {CONVERGED_HOLD:g} s"),
     }
 
 

@@ -1,0 +1,60 @@
+"""Print identification accuracy on simulated flights: simulate -> identify with default settings.
+
+    python benchmarks/accuracy.py
+
+For each flight: the model auto chose, the drag coefficient's median and 95th-percentile
+relative error and the lift coefficient's RMS error as a fraction of its RMS (from 8 s after
+the window starts), and each parameter's window-mean estimate against the least-squares fit
+of the true coefficients to the model structure.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rocketid_cli.core import aero
+from rocketid_cli.stages import identify, simulate
+from rocketid_cli.vehicle import default_vehicle
+
+FLIGHTS = {
+    "paper 10 Hz, seed 11": dict(seed=11),
+    "paper 10 Hz, seed 12": dict(seed=12),
+    "paper 10 Hz, seed 13": dict(seed=13),
+    "excited 50 Hz, seed 21": dict(seed=21, rate_hz=50.0, excitation=True),
+    "excited 50 Hz, seed 22": dict(seed=22, rate_hz=50.0, excitation=True),
+    "truth cd x1.1 cl x0.9, 20 Hz, seed 31": dict(seed=31, rate_hz=20.0, excitation=True, truth_scale="cd=1.1,cl=0.9"),
+}
+
+
+def main():
+    print(f"{'flight':40s} {'model':6s} {'cd med':>7s} {'cd p95':>7s} {'cl rms':>7s}  parameters (window mean vs least-squares reference)")
+    with tempfile.TemporaryDirectory() as d:
+        for name, kw in FLIGHTS.items():
+            path = Path(d) / "f.parquet"
+            simulate.run(path, default_vehicle(), [], **kw)
+            t0 = time.perf_counter()
+            result, _ = identify.identify(path)
+            elapsed = time.perf_counter() - t0
+            tel = pd.read_parquet(path)
+            c, m = result.columns, result.metadata
+            ti = np.searchsorted(tel["time"].to_numpy(), c["time"] - 1e-9)
+            sel = c["time"] >= m["window"]["start"] + 8.0
+            cd_err = np.abs(c["cd"][sel] / tel["true_cd"].to_numpy()[ti][sel] - 1)
+            true_cl = tel["true_cl"].to_numpy()[ti][sel]
+            cl_rms = np.sqrt(np.mean((c["cl"][sel] - true_cl) ** 2)) / np.sqrt(np.mean(true_cl**2))
+            T = tel[(tel["time"] >= m["window"]["start"] + 8.0) & (tel["time"] <= m["window"]["end"])]
+            ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[k].to_numpy() for k in (
+                "true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator", "true_pitch_rate", "true_velocity")), 1.6)))
+            ref["cl_alpha_star"] = float(np.linalg.lstsq(T["true_alpha"].to_numpy()[:, None], T["true_cl"].to_numpy(), rcond=None)[0][0])
+            params = " ".join(f"{p} {100 * (np.mean(c[p][sel]) / ref[p] - 1):+.1f}%" for p in m["parameters"] if not p.startswith("bias"))
+            print(f"{name:40s} {m['model']:6s} {100 * np.median(cd_err):6.2f}% {100 * np.percentile(cd_err, 95):6.2f}% "
+                  f"{100 * cl_rms:6.2f}%  {params}  ({elapsed:.1f} s)")
+
+
+if __name__ == "__main__":
+    main()

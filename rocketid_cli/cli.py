@@ -154,6 +154,43 @@ def identify(
 
 
 @app.command()
+def reconstruct(
+    telemetry: Path = typer.Argument(..., help="The telemetry Parquet file the identification was made from."),
+    identification: Path = typer.Argument(..., help="The identification Parquet file (from identify)."),
+    output: Path = typer.Option(..., "--output", "-o", help="Reconstruction Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the one recorded in the telemetry)."),
+    switch: Optional[float] = typer.Option(None, "--switch", help="Switch from the table to the identified coefficients at S (default: converged_at)."),
+    params: str = typer.Option("final", "--params", help="final (the final estimates) or running (their history)."),
+    mode: str = typer.Option("attitude", "--mode", help="attitude (pitch from the log; forces only) or full (all five states)."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Rebuild the trajectory with the identified and with the predicted coefficients, and compare.
+
+    Example: rocketid reconstruct telemetry.parquet id.parquet -o recon.parquet
+    """
+
+    def work():
+        from .stages import reconstruct as stage
+
+        result = stage.run(telemetry, identification, output, vehicle, switch, params, mode)
+        _warn(quiet, result.warnings)
+        m = result.metadata
+        _say(quiet, f"wrote {output}: {m['mode']} mode, switch at {m['switch_time']:.2f} s ({m['switch_source']}), sources {', '.join(m['sources'])}")
+        for q in ("altitude", "velocity"):
+            parts = []
+            for source, mm in m["metrics"].get(q, {}).items():
+                c = mm["change_after_switch"]
+                if c:
+                    parts.append(f"{source} {c['rmse']:.3g}")
+            _say(quiet, f"  {q} RMSE of the change since the switch: " + ", ".join(parts))
+        if m["verdict"]:
+            _say(quiet, f"  identified closer to the telemetry than the table: {'yes' if m['verdict']['identified_closer'] else 'no'}")
+
+    _guard(debug, work)
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),

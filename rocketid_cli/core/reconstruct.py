@@ -1,0 +1,86 @@
+"""Trajectory reconstruction: integrate the contract's equations with given aerodynamics.
+
+Two modes (CONTRACT.md, issue "reconstruct"):
+
+- ``attitude``: the pitch phi(t) is an input (from the log); only the translational states
+  ``[h, V, gamma]`` are integrated, with alpha = phi(t) - gamma:
+
+      dh/dt = V sin(gamma),  dV/dt = -D/m - g sin(gamma),
+      dgamma/dt = L/(m V) - (g/V - V/r) cos(gamma)
+
+  With no attitude at all (``phi`` is None) the vehicle is a zero-lift point mass.
+- ``full``: all five states ``[h, V, phi, alpha, omega]`` of :mod:`.eom`, with the elevator
+  replayed and the moment from the coefficients.
+
+``coeffs(t, mach, alpha, elevator, omega, V) -> (cl, cd, cm)`` gives the aerodynamics (a
+table, or the identified model); inputs are linearly interpolated between samples, and RK4
+takes substeps of at most ``max_step`` seconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import eom
+from .atmosphere import isa
+from .earth import R_EARTH, gravity
+from .rk4 import rk4_step
+
+
+def _interp(t, ts, ys):
+    return None if ys is None else np.interp(t, ts, ys)
+
+
+def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, max_step=0.01):
+    """Integrate from ``x0`` at ``t[0]`` and return the states at every ``t`` (K, n).
+
+    ``mode`` is "attitude" (x = [h, V, gamma], ``pitch`` (K,) or None) or "full"
+    (x = [h, V, phi, alpha, omega]). ``mass`` and ``elevator`` are (K,) arrays.
+    """
+    S, L, I, site = airframe.reference_area, airframe.reference_length, airframe.inertia, airframe.site_altitude
+    de_of = lambda tt: 0.0 if elevator is None else float(np.interp(tt, t, elevator))  # noqa: E731
+
+    def f(tt, x):
+        h, v = x[0], max(x[1], 1.0)
+        _, _, rho, sound = isa(h + site)
+        q = 0.5 * rho * v * v
+        m = float(np.interp(tt, t, mass))
+        de = de_of(tt)
+        if mode == "attitude":
+            gamma = x[2]
+            alpha = 0.0 if pitch is None else float(np.interp(tt, t, pitch)) - gamma
+            cl, cd, _ = coeffs(tt, v / sound, alpha, de, 0.0, v)
+            lift, drag = q * S * cl, q * S * cd
+            g = gravity(h + site)
+            r = R_EARTH + site + h
+            return np.array([v * np.sin(gamma), -drag / m - g * np.sin(gamma),
+                             lift / (m * v) - (g / v - v / r) * np.cos(gamma)])
+        cl, cd, cm = coeffs(tt, v / sound, x[3], de, x[4], v)
+        lift, drag, moment = eom.loads(q, cl, cd, cm, S, L)
+        xx = x.copy()
+        xx[1] = v
+        return eom.rhs(xx, lift, drag, moment, 0.0, m, I, site)
+
+    out = np.empty((t.size, len(x0)))
+    x = np.array(x0, dtype=float)
+    out[0] = x
+    for k in range(1, t.size):
+        dt = t[k] - t[k - 1]
+        n = max(1, int(np.ceil(dt / max_step - 1e-9)))
+        h = dt / n
+        for j in range(n):
+            x = rk4_step(f, t[k - 1] + j * h, x, h)
+        out[k] = x
+    return out
+
+
+def peak(t, y):
+    """Return (time, value) of the maximum of ``y``, refined by a parabola through its neighbours."""
+    k = int(np.nanargmax(y))
+    if 0 < k < y.size - 1:
+        t3, y3 = t[k - 1:k + 2], y[k - 1:k + 2]
+        a, b, c = np.polyfit(t3 - t[k], y3, 2)
+        if a < 0:
+            dt = -b / (2 * a)
+            return float(t[k] + dt), float(c - b * b / (4 * a))
+    return float(t[k]), float(y[k])

@@ -1,0 +1,226 @@
+"""``rocketid reconstruct``: rebuild the trajectory with identified and with predicted aerodynamics.
+
+The paper's verdict on a real flight (§4.3, Fig. 12): integrate the equations from the start
+of the identification window twice, once with the vehicle's coefficient table throughout and
+once with the table before a switch time and the identified coefficients after it, and
+compare both with the telemetry. In ``attitude`` mode (the default) the pitch is taken from
+the log, so only the forces are tested; ``full`` integrates all five states with the logged
+elevator and the moment model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import aero, idmodels
+from ..core.reconstruct import integrate, peak
+from ..errors import InputError, UsageError
+from ..tables import input_record, read_table, write_table
+from .common import present, resolve_vehicle
+
+QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
+
+
+@dataclass
+class ReconstructResult:
+    columns: dict
+    metadata: dict
+    warnings: list
+
+
+def _table_coeffs(vehicle):
+    table = vehicle.aero_table
+
+    def coeffs(_t, mach, alpha, de, omega, v):
+        c = table(np.array([mach]), np.array([alpha]), np.array([de]))[0]
+        return float(c[1]), float(c[0]), float(c[2] + c[3] * omega * vehicle.reference_length / v)
+
+    return coeffs
+
+
+def _identified_coeffs(model, names, t_id, history, final, running, vehicle):
+    """Coefficients of the identified model; ``history`` is (K, n_params) over ``t_id``."""
+    layout = idmodels.Layout(model, tuple(names), ())
+    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+
+    def coeffs(t, mach, alpha, de, omega, v):
+        p = np.array([np.interp(t, t_id, history[:, j]) for j in range(len(names))]) if running else final
+        X = np.concatenate([[0.0, v, 0.0, alpha, omega] if model != "drag" else [0.0, v, 0.0], p])[None, :]
+        cl, cd, cm = idmodels.coefficients(layout, X, de, airframe)
+        return float(np.atleast_1d(cl)[0]), float(np.atleast_1d(cd)[0]), float(np.atleast_1d(cm)[0])
+
+    return coeffs
+
+
+def _switched(before, after, switch):
+    return lambda t, *a: before(t, *a) if t < switch else after(t, *a)
+
+
+def _metrics(ref, rec, mask):
+    d = rec[mask] - ref[mask]
+    d = d[np.isfinite(d)]
+    if d.size == 0:
+        return None
+    rms_ref = float(np.sqrt(np.nanmean(ref[mask] ** 2)))
+    rmse = float(np.sqrt(np.mean(d**2)))
+    return {"rmse": rmse, "mae": float(np.mean(np.abs(d))), "max_deviation": float(np.max(np.abs(d))),
+            "relative_rmse": rmse / rms_ref if rms_ref > 0 else None, "samples": int(d.size)}
+
+
+def _events(t, series):
+    """Apogee (time, altitude), maximum velocity and final velocity of each source."""
+    out = {}
+    for source, cols in series.items():
+        apo_t, apo_h = peak(t, cols["altitude"])
+        out[source] = {"apogee_time": apo_t, "apogee_altitude": apo_h,
+                       "max_velocity": float(np.nanmax(cols["velocity"])), "final_velocity": float(cols["velocity"][-1])}
+    ref = out["telemetry"]
+    for source, ev in out.items():
+        if source != "telemetry":
+            ev["difference"] = {k: ev[k] - ref[k] for k in ref}
+    return out
+
+
+def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params="final", mode="attitude") -> ReconstructResult:
+    """Integrate the two reconstructions and compare them with the telemetry."""
+    if params not in ("final", "running"):
+        raise UsageError(f"--params: expected final or running, got {params!r}")
+    if mode not in ("attitude", "full"):
+        raise UsageError(f"--mode: expected attitude or full, got {mode!r}")
+    tel, tmeta = read_table(telemetry_path, "telemetry")
+    ident, imeta = read_table(id_path, "identification")
+    meta_for_vehicle = tmeta if tmeta.get("vehicle") else imeta
+    vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, meta_for_vehicle, telemetry_path)
+    warnings: list = []
+    model = imeta["model"]
+    t_id = ident["time"].to_numpy(dtype=float)
+    w0, w1 = imeta["window"]["start"], imeta["window"]["end"]
+    tt = tel["time"].to_numpy(dtype=float)
+    sel = (tt >= w0 - 1e-9) & (tt <= w1 + 1e-9)
+    tw = tt[sel]
+    if tw.size < 3:
+        raise InputError(f"the telemetry has {tw.size} samples in the identification window {w0:.2f} to {w1:.2f} s; "
+                         "expected the telemetry the identification was made from", file=telemetry_path)
+    if switch is None:
+        if imeta.get("converged_at") is not None:
+            switch, switch_source = float(imeta["converged_at"]), "converged_at"
+        else:
+            switch, switch_source = w0 + 8.0, "window start + 8 s (the identification never converged)"
+            warnings.append(f"{id_path}: the identification has no converged_at; switching at {switch:.2f} s")
+    else:
+        switch_source = "--switch"
+        if not w0 <= switch <= w1:
+            raise UsageError(f"--switch {switch:g} is outside the identification window {w0:.2f} to {w1:.2f} s")
+    col = lambda name: tel[name].to_numpy(dtype=float)[sel]  # noqa: E731
+    idcol = lambda name: np.interp(tw, t_id, ident[name].to_numpy(dtype=float))  # noqa: E731
+    mass = col("mass") if present(tel, "mass") else np.full(tw.size, vehicle.mass)
+    mass = np.where(np.isfinite(mass), mass, vehicle.mass)
+    elevator = np.nan_to_num(col("elevator")) if present(tel, "elevator") else None
+    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+
+    # The attitude: the pitch channel, else the gyro integrated from the filter's pitch at the start.
+    pitch, pitch_source = None, "none (zero-lift point mass)"
+    if model != "drag":
+        if present(tel, "pitch"):
+            pitch, pitch_source = np.interp(tw, tw[np.isfinite(col("pitch"))], col("pitch")[np.isfinite(col("pitch"))]), "pitch channel"
+        elif present(tel, "pitch_rate"):
+            q = np.nan_to_num(col("pitch_rate"))
+            pitch = float(ident["pitch"].iloc[0]) + np.concatenate([[0.0], np.cumsum(0.5 * (q[1:] + q[:-1]) * np.diff(tw))])
+            pitch_source = "pitch_rate integrated from the filter's pitch at the start"
+    if mode == "full" and model == "drag":
+        warnings.append("the drag model has no moment: full mode reconstructs it as a zero-lift point mass")
+        mode = "attitude"
+    if mode == "full":
+        x0 = [float(ident[c].iloc[0]) for c in ("altitude", "velocity", "pitch", "alpha", "pitch_rate")]
+        poorly = [p for p in ("cm_alpha", "cm_delta_e", "cm_q") if p in imeta["parameters"] and imeta["parameters"][p]["rel_std_pct"] > 20]
+        if poorly:
+            warnings.append(f"C_m was not well identified ({', '.join(poorly)} relative sigma over 20 %): the full reconstruction's "
+                            "attitude is only as good as that")
+    else:
+        x0 = [float(ident["altitude"].iloc[0]), float(ident["velocity"].iloc[0]), float(ident["flight_path"].iloc[0])]
+
+    names = [p for p in aero.ALL_PARAMETERS if p in imeta["parameters"]]
+    history = np.column_stack([ident[p].to_numpy(dtype=float) for p in names])
+    final = np.array([imeta["parameters"][p]["value"] for p in names])
+    identified = _identified_coeffs(model, names, t_id, history, final, params == "running", vehicle)
+    sources = {}
+    if vehicle.aero_table is not None:
+        table = _table_coeffs(vehicle)
+        sources["table"] = table
+        sources["identified"] = _switched(table, identified, switch)
+    else:
+        sources["identified"] = identified
+        warnings.append("the vehicle has no coefficient table: only the identified reconstruction is made, from the window start")
+    columns = {"time": tw}
+    telemetry = {
+        "altitude": col("altitude"),
+        "velocity": col("velocity") if present(tel, "velocity") else idcol("velocity"),
+        "pitch": pitch if pitch is not None else (idcol("pitch") if "pitch" in ident else None),
+        "alpha": col("alpha") if present(tel, "alpha") else (idcol("alpha") if "alpha" in ident else None),
+    }
+    telemetry_from = {q: ("telemetry" if present(tel, q) else "filter estimate") for q in QUANTITIES}
+    telemetry_from["pitch"] = pitch_source if pitch is not None else telemetry_from["pitch"]
+    series = {"telemetry": telemetry}
+    for source, coeffs in sources.items():
+        x = integrate(tw, x0, mode, coeffs, mass, airframe, elevator, pitch if mode == "attitude" else None)
+        if mode == "attitude":
+            rec = {"altitude": x[:, 0], "velocity": x[:, 1], "pitch": pitch, "alpha": None if pitch is None else pitch - x[:, 2]}
+        else:
+            rec = {"altitude": x[:, 0], "velocity": x[:, 1], "pitch": x[:, 2], "alpha": x[:, 3]}
+        series[source] = rec
+    for q in QUANTITIES:
+        for source in ("telemetry", "identified", "table"):
+            if source in series and series[source][q] is not None:
+                columns[f"{q}_{source}"] = series[source][q]
+    after = tw >= switch
+    metrics = {}
+    for q in QUANTITIES:
+        if telemetry[q] is None:
+            continue
+        for source in sources:
+            if series[source][q] is None:
+                continue
+            ref, rec = telemetry[q], series[source][q]
+            k_s = int(np.searchsorted(tw, switch))
+            metrics.setdefault(q, {})[source] = {
+                "after_switch": _metrics(ref, rec, after),
+                # the paper's Fig. 12(e)-(h): each trajectory's change since the switch, so that the
+                # error accumulated before it does not count
+                "change_after_switch": _metrics(ref - ref[k_s], rec - rec[k_s], after) if k_s < tw.size else None,
+                "window": _metrics(ref, rec, np.ones(tw.size, dtype=bool)),
+            }
+    verdict = {}
+    if "table" in sources:
+        for q in ("altitude", "velocity"):
+            ident_m, table_m = metrics[q]["identified"]["change_after_switch"], metrics[q]["table"]["change_after_switch"]
+            if ident_m and table_m and table_m["rmse"] > 0:
+                verdict[q] = {"identified_rmse": ident_m["rmse"], "table_rmse": table_m["rmse"], "ratio": ident_m["rmse"] / table_m["rmse"]}
+        verdict["identified_closer"] = bool(verdict) and all(v["ratio"] < 1.0 for k, v in verdict.items() if isinstance(v, dict))
+    metadata = {
+        "switch_time": switch,
+        "verdict": verdict or None,
+        "switch_source": switch_source,
+        "mode": mode,
+        "params": params,
+        "model": model,
+        "attitude_from": pitch_source,
+        "telemetry_from": telemetry_from,
+        "sources": list(sources),
+        "table": "used" if "table" in sources else "absent: the vehicle has no coefficient table",
+        "window": {"start": w0, "end": w1},
+        "metrics": metrics,
+        "events": _events(tw, series),
+        "warnings": warnings,
+    }
+    return ReconstructResult(columns=columns, metadata=metadata, warnings=warnings), vehicle_inputs
+
+
+def run(telemetry_path, id_path, output, vehicle_path=None, switch=None, params="final", mode="attitude") -> ReconstructResult:
+    """Reconstruct and write the reconstruction table to ``output`` (atomically)."""
+    result, vehicle_inputs = reconstruct(telemetry_path, id_path, vehicle_path, switch, params, mode)
+    inputs = [input_record(telemetry_path), input_record(id_path)] + vehicle_inputs
+    settings = {"switch": switch, "params": params, "mode": mode, "vehicle": None if vehicle_path is None else str(vehicle_path)}
+    write_table(output, result.columns, "reconstruction", "reconstruct", settings, inputs, result.metadata)
+    return result

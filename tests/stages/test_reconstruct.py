@@ -1,0 +1,75 @@
+import numpy as np
+import pandas as pd
+import pytest
+
+from rocketid_cli.core import idmodels
+from rocketid_cli.core.reconstruct import integrate, peak
+from rocketid_cli.errors import UsageError
+from rocketid_cli.stages import identify, reconstruct, simulate
+from rocketid_cli.tables import read_table
+from rocketid_cli.vehicle import default_vehicle
+
+from ..conftest import noiseless_text, vehicle_from_text
+
+
+def _chain(tmp_path, vehicle, **kw):
+    tel, ident = tmp_path / "f.parquet", tmp_path / "id.parquet"
+    simulate.run(tel, vehicle, [], **kw)
+    identify.run(tel, ident)
+    return tel, ident
+
+
+def test_with_the_table_equal_to_the_truth_both_reproduce_the_flight(tmp_path):
+    # No noise, truth = table: each reconstruction follows the telemetry. Tolerance: the
+    # filter's first estimate (the starting state) is within a metre and a few tenths of m/s,
+    # and that offset grows over the 38 s window; 8 m and 1 m/s RMS allow for it.
+    tel, ident = _chain(tmp_path, vehicle_from_text(noiseless_text()), seed=0, rate_hz=20.0)
+    out = tmp_path / "r.parquet"
+    reconstruct.run(tel, ident, out)
+    frame, meta = read_table(out, "reconstruction")
+    assert set(meta["sources"]) == {"table", "identified"}
+    for q, tol in (("altitude", 8.0), ("velocity", 1.0)):
+        for source in ("table", "identified"):
+            rmse = meta["metrics"][q][source]["window"]["rmse"]
+            assert rmse < tol, f"{q}/{source}: expected RMSE under {tol}, got {rmse:.3g}"
+    for col in ("time", "altitude_telemetry", "altitude_identified", "altitude_table", "velocity_table", "pitch_telemetry", "alpha_identified"):
+        assert col in frame.columns, col
+    assert meta["switch_source"] == "converged_at" and meta["switch_time"] == pytest.approx(meta["switch_time"])
+
+
+def test_with_the_truth_ten_percent_off_the_identified_reconstruction_wins(tmp_path):
+    tel, ident = _chain(tmp_path, default_vehicle(), seed=5, truth_scale="cd=1.10,cl=0.90")
+    result, _ = reconstruct.reconstruct(tel, ident)
+    v = result.metadata["verdict"]
+    for q in ("altitude", "velocity"):
+        assert v[q]["ratio"] < 0.5, (f"{q}: expected the identified RMSE after the switch under half the table's, got "
+                                     f"{v[q]['identified_rmse']:.3g} against {v[q]['table_rmse']:.3g}")
+    assert v["identified_closer"]
+    # Running parameters and full mode run too, and say what they did.
+    full, _ = reconstruct.reconstruct(tel, ident, params="running", mode="full", switch=20.0)
+    assert full.metadata["mode"] == "full" and full.metadata["switch_source"] == "--switch"
+    assert "pitch_table" in full.columns and not np.allclose(full.columns["pitch_table"], full.columns["pitch_telemetry"])
+
+
+def test_without_a_table_only_the_identified_reconstruction_is_made(tmp_path):
+    tel, ident = _chain(tmp_path, default_vehicle(), seed=1)
+    text = default_vehicle().toml_text.replace('aero_table = "default_aero.csv"', "")
+    (tmp_path / "bare.toml").write_text(text)
+    result, _ = reconstruct.reconstruct(tel, ident, vehicle_path=tmp_path / "bare.toml")
+    assert result.metadata["sources"] == ["identified"] and "altitude_table" not in result.columns
+    assert result.metadata["table"].startswith("absent")
+    with pytest.raises(UsageError, match="--switch 100 is outside the identification window"):
+        reconstruct.reconstruct(tel, ident, switch=100.0)
+
+
+def test_events_on_a_flight_whose_apogee_is_known_analytically():
+    # Vacuum (all coefficients zero) from h0 = 100 m, V0 = 150 m/s, gamma0 = 60 deg, with
+    # gravity at 9.80665 to 0.05 %: apogee h0 + (V0 sin gamma0)² / 2g at t = V0 sin gamma0 / g.
+    t = np.arange(0.0, 20.0, 0.1)
+    airframe = idmodels.Airframe(0.01, 1.0, 1.0, 0.0)
+    x = integrate(t, [100.0, 150.0, np.radians(60.0)], "attitude", lambda *a: (0.0, 0.0, 0.0), np.full(t.size, 10.0), airframe)
+    vz = 150.0 * np.sin(np.radians(60.0))
+    t_apo, h_apo = peak(t, x[:, 0])
+    assert t_apo == pytest.approx(vz / 9.80665, rel=2e-3)
+    assert h_apo == pytest.approx(100.0 + vz**2 / (2 * 9.80665), rel=2e-3)
+    assert x[:, 1].min() == pytest.approx(150.0 * np.cos(np.radians(60.0)), rel=1e-3)  # the horizontal speed at apogee

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .core.interp import multilinear
-from .errors import VehicleError
+from .errors import VehicleError, read_text
 
 GRID_COLUMNS = ("mach", "alpha", "elevator")
 VALUE_COLUMNS = ("cd", "cl", "cm", "cm_q")
@@ -58,14 +58,7 @@ class AeroTable:
 
 def load_aero_table(path) -> AeroTable:
     """Read and validate a coefficient table CSV from ``path``."""
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            text = f.read()
-    except FileNotFoundError:
-        raise VehicleError("coefficient table not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise VehicleError(f"cannot read the coefficient table ({exc.__class__.__name__})", file=path) from None
-    return parse_aero_table(text, str(path))
+    return parse_aero_table(read_text(path, "coefficient table", VehicleError), str(path))
 
 
 def parse_aero_table(text: str, source: str) -> AeroTable:

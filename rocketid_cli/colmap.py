@@ -20,7 +20,7 @@ import tomllib
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .errors import InputError
+from .errors import InputError, read_text
 
 # Canonical column -> (SI unit, pint dimensionality description).
 CANONICAL = {
@@ -171,11 +171,4 @@ def parse_map(text: str, source: str) -> ColumnMap:
 
 def load_map(path) -> ColumnMap:
     """Read and parse the column map at ``path``."""
-    try:
-        with open(path, encoding="utf-8") as f:
-            text = f.read()
-    except FileNotFoundError:
-        raise InputError("column map not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read the column map ({exc.__class__.__name__})", file=path) from None
-    return parse_map(text, str(path))
+    return parse_map(read_text(path, "column map"), str(path))

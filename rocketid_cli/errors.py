@@ -53,3 +53,19 @@ class WorkFailed(RocketidError):
     """The work could not be done as asked (the filter diverged, a requested check failed)."""
 
     exit_code = 1
+
+
+def read_text(path, what: str, error=InputError) -> str:
+    """Return the UTF-8 text of ``path``; raise ``error`` naming the file if it is missing or unreadable.
+
+    ``what`` names the file's role in the message ("vehicle file", "column map").
+    """
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return f.read()
+    except FileNotFoundError:
+        raise error(f"{what} not found", file=path) from None
+    except IsADirectoryError:
+        raise error(f"is a folder; expected the {what}", file=path) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"cannot read the {what} ({exc.__class__.__name__})", file=path) from None

@@ -23,7 +23,7 @@ from importlib import resources
 from pathlib import Path
 
 from .aero_table import AeroTable, load_aero_table, parse_aero_table
-from .errors import VehicleError
+from .errors import VehicleError, read_text
 
 SENSOR_CHANNELS = ("altitude", "velocity", "accel_x", "accel_y", "pitch_rate", "pitch", "alpha", "elevator")
 # Default white-noise sigma per channel (SI): an integrated navigation unit of the kind the
@@ -388,12 +388,7 @@ def parse_vehicle(text: str, source: str, table_loader) -> Vehicle:
 def load_vehicle(path) -> Vehicle:
     """Read and validate the vehicle file at ``path`` and the coefficient table it names."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise VehicleError("vehicle file not found", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise VehicleError(f"cannot read the vehicle file ({exc.__class__.__name__})", file=path) from None
+    text = read_text(path, "vehicle file", VehicleError)
     return parse_vehicle(text, str(path), lambda name: load_aero_table(path.parent / name))
 
 

@@ -191,6 +191,70 @@ def reconstruct(
 
 
 @app.command()
+def report(
+    telemetry: Path = typer.Argument(..., help="Telemetry Parquet file."),
+    identification: Path = typer.Argument(..., help="Identification Parquet file."),
+    reconstruction: Path = typer.Argument(..., help="Reconstruction Parquet file."),
+    output: Path = typer.Option(..., "--output", "-o", help="REPORT.html (self-contained) or REPORT.md (with a folder of PNGs)."),
+    json_path: Optional[Path] = typer.Option(None, "--json", help="Also write the metrics as JSON."),
+    fail_on: list[str] = typer.Option([], "--fail-on", help="Exit 1 if this holds, e.g. 'rel_std:cd0 > 5', 'cd_p95 > 2', "
+                                      "'recon_ratio:altitude > 0.5', 'identified_not_better'. Repeatable."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Write the flight's report, HTML or Markdown by the output's extension, and check it for CI.
+
+    Example: rocketid report telemetry.parquet id.parquet recon.parquet -o report.html --json metrics.json --fail-on 'rel_std:cd0 > 5'
+    """
+
+    def work():
+        from .stages import report as stage
+
+        stage.run(telemetry, identification, reconstruction, output, json_path, fail_on)
+        _say(quiet, f"wrote {output}" + (f" and {json_path}" if json_path else ""))
+
+    _guard(debug, work)
+
+
+@app.command()
+def run(
+    logs: list[str] = typer.Argument(None, help="Flight logs, or globs (default: the bundled sample log)."),
+    out_dir: Path = typer.Option(..., "--out-dir", help="Folder for the outputs (one folder per log when there are several)."),
+    map_file: Optional[Path] = typer.Option(None, "--map", help="Column map for the logs (default: a map.toml beside each log)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: a vehicle.toml beside each log)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel flights (default: one per core)."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Run the whole chain: ingest, identify, reconstruct, report (HTML, Markdown, metrics.json).
+
+    Example: rocketid run --out-dir out            (the bundled sample log)
+             rocketid run 'logs/*.csv' --map logger.toml --vehicle rocket.toml --out-dir out
+    """
+
+    def work():
+        from .progress import Progress
+        from .stages import run as stage
+
+        paths = stage.expand(logs) if logs else [stage.sample_log()]
+        if len(paths) == 1:
+            with Progress(f"run {paths[0].name}", quiet) as progress:
+                stage.run_one(paths[0], out_dir, map_file, vehicle, progress)
+            _say(quiet, f"wrote {out_dir}: telemetry, identification and reconstruction tables, report.html, report.md, metrics.json")
+            return
+        with Progress(f"run {len(paths)} flights", quiet) as progress:
+            results = stage.run_many(paths, out_dir, map_file, vehicle, jobs, progress)
+        failed = [r for r in results if r["error"]]
+        for r in failed:
+            print(f"rocketid: {r['error']}", file=sys.stderr)
+        _say(quiet, f"wrote {out_dir}/index.html: {len(results) - len(failed)} of {len(results)} flights done")
+        if failed:
+            raise typer.Exit(max(r["exit_code"] for r in failed))
+
+    _guard(debug, work)
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),

@@ -38,6 +38,7 @@ class FilterResult:
     std: np.ndarray  # (K, n) posterior one-sigma
     P_final: np.ndarray
     innovations: np.ndarray  # (K, m), NaN where no update
+    innovation_std: np.ndarray  # (K, m) sqrt(S_ii), NaN where no update
     nis: np.ndarray  # (K,), NaN where no update
     n_updates: np.ndarray  # (K,) channels used
     rejected: dict  # channel -> count
@@ -61,6 +62,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     xs = np.full((K, n), np.nan)
     stds = np.full((K, n), np.nan)
     innov = np.full((K, m), np.nan)
+    innov_std = np.full((K, m), np.nan)
     nis = np.full(K, np.nan)
     used = np.zeros(K, dtype=int)
     rejected = {c: 0 for c in channels}
@@ -69,7 +71,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     x, P = x0.astype(float).copy(), P0.astype(float).copy()
     window = []
     high_since = None
-    result = FilterResult(t, xs, stds, P, innov, nis, used, rejected, repairs)
+    result = FilterResult(t, xs, stds, P, innov, innov_std, nis, used, rejected, repairs)
     if keep_covariance:
         result.P_history = np.empty((K, n, n))
     for k in range(K):
@@ -98,6 +100,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
                     rejected_since[j] = t[k] if rejected_since[j] is None else rejected_since[j]
             if sel.size:
                 innov[k, sel] = y
+                innov_std[k, sel] = np.sqrt(np.diag(S))
                 nis[k] = float(y @ np.linalg.solve(S, y)) / sel.size
                 used[k] = sel.size
         xs[k] = x

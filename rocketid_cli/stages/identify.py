@@ -510,6 +510,7 @@ def _columns(layout, result, t, elevator, mass, airframe, channels):
     cols["mach"] = x[:, 1] / isa(x[:, 0] + airframe.site_altitude)[3]
     for j, c in enumerate(channels):
         cols[f"innov_{c}"] = result.innovations[:, j]
+        cols[f"innov_{c}_std"] = result.innovation_std[:, j]
     cols["nis"] = result.nis
     return cols
 

@@ -1,0 +1,1 @@
+"""Rendering of the report: figures (matplotlib, Agg) and templates (jinja2). Computes nothing new."""

@@ -1,0 +1,204 @@
+"""The report's figures, from a :class:`rocketid_cli.stages.report.Summary`'s series.
+
+One consistent style, labelled axes with units; each function returns a matplotlib Figure
+or None when the data for it are absent.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from scipy import stats  # noqa: E402
+
+STYLE = {
+    "figure.figsize": (8.0, 4.2), "figure.dpi": 100, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
+    "axes.spines.right": False, "font.size": 9, "legend.fontsize": 8, "legend.frameon": False, "svg.hashsalt": "rocketid",
+    "lines.linewidth": 1.2,
+}
+C = {"identified": "#1f77b4", "reference": "#444444", "table": "#d62728", "telemetry": "#2ca02c", "band": "#1f77b4"}
+UNITS = {"cl_alpha": "1/rad", "cl_delta_e": "1/rad", "cd0": "-", "cd_alpha2": "1/rad²", "cm_alpha": "1/rad",
+         "cm_delta_e": "1/rad", "cm_q": "-", "cl_alpha_star": "1/rad", "bias_accel_x": "m/s²", "bias_pitch_rate": "rad/s"}
+
+
+def _switch(ax, s):
+    ax.axvline(s["switch"], color="#888888", lw=0.8, ls=":", label="switch")
+
+
+def coefficients(s):
+    names = [n for n in ("cl", "cd", "cm") if n in s]
+    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 2.2 * len(names)))
+    axes = np.atleast_1d(axes)
+    for ax, n in zip(axes, names):
+        ax.plot(s["t_id"], s[n], color=C["identified"], label="identified")
+        if "reference" in s:
+            ax.plot(s["t_id"], s["reference"][n], color=C["reference"], ls="--", label=s["reference_label"])
+        ax.set_ylabel(f"$C_{{{n[1:]}}}$ (-)")
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Aerodynamic coefficients along the flight (paper Fig. 3)")
+    return fig
+
+
+def coefficient_errors(s):
+    if s.get("reference_label") != "truth":
+        return None
+    names = [n for n in ("cl", "cd") if n in s]
+    fig, axes = plt.subplots(len(names), 1, sharex=True, figsize=(8, 2.2 * len(names)))
+    axes = np.atleast_1d(axes)
+    for ax, n in zip(axes, names):
+        ref = s["reference"][n]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            err = 100 * (s[n] - ref) / np.abs(ref)
+        ax.plot(s["t_id"], err, color=C["identified"])
+        ax.axhspan(-2, 2, color="#2ca02c", alpha=0.12, label="±2 %")
+        ax.set_ylim(-10, 10)
+        ax.set_ylabel(f"$C_{{{n[1:]}}}$ error (%)")
+    axes[0].legend(loc="best")
+    axes[-1].set_xlabel("time (s)")
+    fig.suptitle("Percentage error against the truth (paper Fig. 4)")
+    return fig
+
+
+def parameters(s):
+    params = s["params"]
+    n = len(params)
+    cols = 2 if n > 1 else 1
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, sharex=True, figsize=(8, 1.9 * rows), squeeze=False)
+    for ax, (name, (x, sd)) in zip(axes.ravel(), params.items()):
+        ax.fill_between(s["t_id"], x - sd, x + sd, color=C["band"], alpha=0.2, lw=0, label="±1σ")
+        ax.plot(s["t_id"], x, color=C["identified"], label="estimate")
+        ref = s.get("param_reference", {}).get(name)
+        if ref is not None:
+            ax.axhline(ref, color=C["reference"], ls="--", lw=1, label=s["param_reference_label"])
+        lo, hi = np.nanpercentile(x, [2, 98])
+        pad = max(hi - lo, 1e-6 + 0.05 * abs(hi))
+        ax.set_ylim(min(lo, ref if ref is not None else lo) - pad, max(hi, ref if ref is not None else hi) + pad)
+        ax.set_title(f"{name} ({UNITS.get(name, '-')})", fontsize=9)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle("Parameter histories with their ±1σ band (paper Figs. 5 and 10)")
+    fig.tight_layout()
+    return fig
+
+
+def collinearity(s):
+    if s.get("elevator") is None or s.get("alpha_tel") is None and "alpha" not in s:
+        return None
+    t = s["t_tel"]
+    alpha = s["alpha_tel"] if s.get("alpha_tel") is not None else np.interp(t, s["t_id"], s["alpha"])
+    label = s["alpha_label"] if s.get("alpha_tel") is not None else "estimated α"
+    de = s["elevator"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6), gridspec_kw={"width_ratios": [2, 1]})
+    a1.plot(t, np.degrees(alpha), color=C["identified"], label=label)
+    a1.plot(t, np.degrees(de), color=C["table"], label="δe")
+    a1.set_xlabel("time (s)")
+    a1.set_ylabel("angle (deg)")
+    a1.legend(loc="best")
+    ok = np.isfinite(alpha) & np.isfinite(de)
+    a2.plot(np.degrees(de[ok]), np.degrees(alpha[ok]), ".", ms=2, color=C["identified"])
+    if ok.sum() > 3 and np.std(de[ok]) > 0:
+        fit = stats.linregress(de[ok], alpha[ok])
+        xs = np.linspace(de[ok].min(), de[ok].max(), 2)
+        a2.plot(np.degrees(xs), np.degrees(fit.intercept + fit.slope * xs), color=C["reference"],
+                label=f"α ≈ {fit.slope:.2f} δe, r = {fit.rvalue:.2f}")
+        a2.legend(loc="best")
+    a2.set_xlabel("δe (deg)")
+    a2.set_ylabel("α (deg)")
+    fig.suptitle("α and δe: the collinearity diagnostic (paper Fig. 13)")
+    fig.tight_layout()
+    return fig
+
+
+def reconstruction(s):
+    r = s["recon"]
+    qs = [q for q in ("altitude", "velocity", "pitch", "alpha") if f"{q}_telemetry" in r]
+    units = {"altitude": "m", "velocity": "m/s", "pitch": "deg", "alpha": "deg"}
+    fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9, 5.4))
+    for ax, q in zip(axes.ravel(), qs):
+        scale = np.degrees(1.0) if q in ("pitch", "alpha") else 1.0
+        for src in ("telemetry", "identified", "table"):
+            if f"{q}_{src}" in r:
+                ax.plot(r["time"], scale * r[f"{q}_{src}"], color=C[src], ls="-" if src != "table" else "--", label=src)
+        _switch(ax, s)
+        ax.set_ylabel(f"{q} ({units[q]})")
+    for ax in axes.ravel()[len(qs):]:
+        ax.set_visible(False)
+    axes.ravel()[0].legend(loc="best")
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle("Trajectory reconstruction: telemetry, identified and table (paper Fig. 12)")
+    fig.tight_layout()
+    return fig
+
+
+def drag_curve(s):
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    ax.plot(s["mach"], s["cd"], ".", ms=3, color=C["identified"], label="identified $C_d$")
+    if s.get("reference_label") == "truth":
+        ax.plot(s["mach"], s["reference"]["cd"], ".", ms=2, color=C["reference"], label="truth")
+    if "table_drag" in s:
+        m, cd = s["table_drag"]
+        lo, hi = np.nanmin(s["mach"]), np.nanmax(s["mach"])
+        keep = (m >= lo - 0.05) & (m <= hi + 0.05)
+        ax.plot(m[keep], cd[keep], color=C["table"], ls="--", label="table, α = δe = 0")
+    ax.set_xlabel("Mach (-)")
+    ax.set_ylabel("$C_d$ (-)")
+    ax.legend(loc="best")
+    ax.set_title("Drag curve")
+    fig.tight_layout()
+    return fig
+
+
+def consistency(s):
+    inn = s["innovations"]
+    n = len(inn)
+    fig, axes = plt.subplots(n + 1, 1, sharex=True, figsize=(8, 1.5 * (n + 1)))
+    axes = np.atleast_1d(axes)
+    for ax, (ch, (y, sd)) in zip(axes, inn.items()):
+        ax.fill_between(s["t_id"], -2 * sd, 2 * sd, color=C["band"], alpha=0.2, lw=0, label="±2σ predicted")
+        ax.plot(s["t_id"], y, color=C["identified"], lw=0.8)
+        ax.set_ylabel(ch, fontsize=8)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(loc="best")
+    ax = axes[-1]
+    nis = s["nis"]
+    m = max(1, len(inn))
+    ax.plot(s["t_id"], nis, color=C["identified"], lw=0.8, label="NIS / m")
+    lo, hi = stats.chi2.ppf([0.025, 0.975], m) / m
+    ax.axhline(lo, color=C["reference"], ls="--", lw=0.8, label=f"χ² 95 % bounds (m = {m})")
+    ax.axhline(hi, color=C["reference"], ls="--", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_ylabel("NIS / m")
+    ax.set_xlabel("time (s)")
+    ax.legend(loc="best")
+    fig.suptitle("Filter consistency: innovations and normalised innovation squared")
+    return fig
+
+
+ALL = (
+    ("coefficients", "Aerodynamic coefficients", coefficients),
+    ("errors", "Coefficient errors", coefficient_errors),
+    ("parameters", "Parameter histories", parameters),
+    ("collinearity", "α and δe", collinearity),
+    ("reconstruction", "Trajectory reconstruction", reconstruction),
+    ("drag", "Drag curve", drag_curve),
+    ("consistency", "Filter consistency", consistency),
+)
+
+
+def make_all(series):
+    """Yield (key, title, Figure) for every figure the data allow."""
+    with plt.rc_context(STYLE):
+        for key, title, fn in ALL:
+            fig = fn(series)
+            if fig is not None:
+                yield key, title, fig
+                plt.close(fig)

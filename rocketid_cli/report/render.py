@@ -1,0 +1,80 @@
+"""Write the report as one self-contained HTML file (inline SVG and CSS) or as Markdown with PNG files."""
+
+from __future__ import annotations
+
+import io
+import re
+import shutil
+import tempfile
+from datetime import datetime, timezone
+from pathlib import Path
+
+from jinja2 import Environment, PackageLoader, select_autoescape
+
+from .. import __version__
+from ..tables import atomic_write
+from . import figures
+
+
+def _fmt(value, unit=""):
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.4g}{unit}"
+    return f"{value}{unit}"
+
+
+def _env():
+    env = Environment(loader=PackageLoader("rocketid_cli.report", "templates"), autoescape=select_autoescape(["html", "j2"]),
+                      keep_trailing_newline=True)
+    env.globals["fmt"] = _fmt
+    return env
+
+
+def _context(summary, generated_at):
+    ref = summary.series.get("param_reference")
+    return {
+        "m": summary.metrics, "ref": ref, "ref_label": summary.series.get("param_reference_label", ""),
+        "generated_at": generated_at or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC"), "version": __version__,
+    }
+
+
+def _svg(fig) -> str:
+    buf = io.StringIO()
+    fig.savefig(buf, format="svg", metadata={"Date": None}, bbox_inches="tight")
+    text = buf.getvalue()
+    return text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: inline in HTML
+
+
+def write_html(summary, output, generated_at=None):
+    """Write one self-contained HTML file: figures as inline SVG, CSS inline, nothing external."""
+    from markupsafe import Markup
+
+    figs = [{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figures.make_all(summary.series)]
+    html = _env().get_template("report.html.j2").render(figures=figs, **_context(summary, generated_at))
+    atomic_write(output, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
+
+
+def write_markdown(summary, output, generated_at=None):
+    """Write Markdown with its figures as PNG files in ``<name>_files/`` beside it."""
+    output = Path(output)
+    folder_name = f"{output.stem}_files"
+    final = output.parent / folder_name
+    output.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{folder_name}."))
+    staging.chmod(0o755)
+    try:
+        figs = []
+        for i, (key, title, fig) in enumerate(figures.make_all(summary.series), start=1):
+            name = f"figure{i:02d}-{key}.png"
+            fig.savefig(staging / name, format="png", dpi=110, metadata={"Software": None}, bbox_inches="tight")
+            figs.append({"key": key, "title": title, "path": f"{folder_name}/{name}"})
+        md = _env().get_template("report.md.j2").render(figures=figs, **_context(summary, generated_at))
+        md = re.sub(r"\n{3,}", "\n\n", md)
+        if final.exists():
+            shutil.rmtree(final)
+        staging.rename(final)
+        atomic_write(output, lambda tmp: Path(tmp).write_text(md, encoding="utf-8"))
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise

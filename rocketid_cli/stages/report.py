@@ -1,0 +1,185 @@
+"""``rocketid report``: the summary of a flight's telemetry, identification and reconstruction.
+
+This stage computes everything the report shows (the figures' series, the tables, the
+metrics and the checks); :mod:`rocketid_cli.report` only renders it.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core import aero
+from ..core.atmosphere import isa
+from ..errors import UsageError, WorkFailed
+from ..tables import atomic_write, read_table
+from ..vehicle import vehicle_from_metadata
+from .common import present
+
+EVAL_AFTER = 8.0  # s after the window start from which coefficient errors count (the acceptance tests')
+
+
+@dataclass
+class Summary:
+    metrics: dict  # JSON-able: everything the tables and --json show
+    series: dict  # arrays for the figures
+
+
+def _truth_fit(tel, t0, t1, reference_length):
+    t = tel["time"].to_numpy(dtype=float)
+    T = tel[(t >= t0) & (t <= t1)]
+    cols = ("true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator", "true_pitch_rate", "true_velocity")
+    ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[c].to_numpy(dtype=float) for c in cols), reference_length)))
+    ref["cl_alpha_star"] = float(np.linalg.lstsq(T["true_alpha"].to_numpy(dtype=float)[:, None], T["true_cl"].to_numpy(dtype=float), rcond=None)[0][0])
+    return ref
+
+
+def summarise(telemetry_path, id_path, recon_path) -> Summary:
+    """Read the three tables and compute the report's content."""
+    tel, tmeta = read_table(telemetry_path, "telemetry")
+    ident, imeta = read_table(id_path, "identification")
+    rec, rmeta = read_table(recon_path, "reconstruction")
+    record = tmeta.get("vehicle") or imeta.get("vehicle")
+    vehicle = vehicle_from_metadata(record, str(telemetry_path)) if record else None
+    t = tel["time"].to_numpy(dtype=float)
+    ti = ident["time"].to_numpy(dtype=float)
+    w = imeta["window"]
+    truth = all(c in tel.columns for c in ("true_cl", "true_cd", "true_cm", "true_alpha"))
+    channels = [c for c in ("altitude", "velocity", "accel_x", "accel_y", "pitch_rate", "pitch", "alpha", "elevator", "mass") if present(tel, c)]
+    log = tmeta.get("settings", {}).get("log") or (tmeta.get("inputs") or [{}])[0].get("path") or tmeta.get("command", "")
+    metrics = {
+        "title": f"{(record or {}).get('name', 'flight')}: {Path(str(log)).name if log else tmeta.get('command')}",
+        "data": {
+            "telemetry": str(telemetry_path), "log": str(log), "made_by": tmeta.get("command"),
+            "source_format": tmeta.get("source_format", "simulation" if tmeta.get("command") == "simulate" else None),
+            "channels": channels, "rows": int(t.size), "start": float(t[0]), "end": float(t[-1]),
+            "rate_hz": float(1.0 / np.median(np.diff(t))), "gaps": len(tmeta.get("gaps", [])),
+            "liftoff_time": tmeta.get("liftoff_time"), "burnout_time": tmeta.get("burnout_time"),
+            "apogee_time": tmeta.get("apogee_time"), "truth": truth,
+        },
+        "model": imeta["model"], "model_reason": imeta["model_reason"],
+        "window": w, "converged_at": imeta.get("converged_at"), "converged_definition": imeta.get("converged_definition"),
+        "parameters": imeta["parameters"], "biases": imeta.get("biases", {}),
+        "high_correlations": imeta.get("high_correlations", []),
+        "reconstruction": {"switch_time": rmeta["switch_time"], "switch_source": rmeta["switch_source"], "mode": rmeta["mode"],
+                           "metrics": rmeta["metrics"], "events": rmeta["events"], "verdict": rmeta.get("verdict")},
+        "warnings": [*tmeta.get("warnings", []), *imeta.get("warnings", []), *rmeta.get("warnings", [])],
+    }
+    series = {"t_id": ti, "switch": rmeta["switch_time"], "window": (w["start"], w["end"])}
+    for name in ("cl", "cd", "cm", "mach", "alpha", "nis"):
+        if name in ident.columns:
+            series[name] = ident[name].to_numpy(dtype=float)
+    series["params"] = {p: (ident[p].to_numpy(dtype=float), ident[f"{p}_std"].to_numpy(dtype=float)) for p in imeta["parameters"] if p in ident.columns}
+    series["innovations"] = {c[len("innov_"):]: (ident[c].to_numpy(dtype=float), ident[f"{c}_std"].to_numpy(dtype=float))
+                             for c in ident.columns if c.startswith("innov_") and not c.endswith("_std") and f"{c}_std" in ident.columns}
+    sel = (t >= w["start"] - 1e-9) & (t <= w["end"] + 1e-9)
+    series["t_tel"] = t[sel]
+    series["elevator"] = tel["elevator"].to_numpy(dtype=float)[sel] if present(tel, "elevator") else None
+    series["alpha_tel"] = (tel["true_alpha"] if truth else tel["alpha"] if present(tel, "alpha") else None)
+    series["alpha_tel"] = None if series["alpha_tel"] is None else series["alpha_tel"].to_numpy(dtype=float)[sel]
+    series["alpha_label"] = "true α" if truth else "logged α"
+    series["recon"] = {c: rec[c].to_numpy(dtype=float) for c in rec.columns}
+    # References for the coefficients and parameters: the truth where the telemetry has it,
+    # else the vehicle's table at the filter's states.
+    idx = np.clip(np.searchsorted(t, ti - 1e-9), 0, t.size - 1)
+    if truth:
+        series["reference"] = {k: tel[f"true_{k}"].to_numpy(dtype=float)[idx] for k in ("cl", "cd", "cm")}
+        series["reference_label"] = "truth"
+        series["param_reference"] = _truth_fit(tel, w["start"] + EVAL_AFTER, w["end"], vehicle.reference_length if vehicle else 1.0)
+        series["param_reference_label"] = "least-squares fit of the truth"
+        ev = ti >= w["start"] + EVAL_AFTER
+        cd_err = np.abs(series["cd"][ev] / series["reference"]["cd"][ev] - 1)
+        errors = {"cd_median_pct": 100 * float(np.median(cd_err)), "cd_p95_pct": 100 * float(np.percentile(cd_err, 95))}
+        if "cl" in series:
+            ref_cl = series["reference"]["cl"][ev]
+            errors["cl_rms_pct"] = 100 * float(np.sqrt(np.mean((series["cl"][ev] - ref_cl) ** 2)) / np.sqrt(np.mean(ref_cl**2)))
+        errors["from_time"] = w["start"] + EVAL_AFTER
+        metrics["coefficient_errors"] = errors
+    elif vehicle is not None and vehicle.aero_table is not None:
+        de = np.interp(ti, t, np.nan_to_num(tel["elevator"].to_numpy(dtype=float))) if present(tel, "elevator") else np.zeros(ti.size)
+        alpha = series.get("alpha", np.zeros(ti.size))
+        c = vehicle.aero_table(series["mach"], alpha, de)
+        omega = ident["pitch_rate"].to_numpy(dtype=float) if "pitch_rate" in ident.columns else np.zeros(ti.size)
+        v = np.maximum(ident["velocity"].to_numpy(dtype=float), 1.0)
+        series["reference"] = {"cd": c[:, 0], "cl": c[:, 1], "cm": c[:, 2] + c[:, 3] * omega * vehicle.reference_length / v}
+        series["reference_label"] = "table"
+        series["param_reference"] = {p: v_["value"] for p, v_ in imeta["tuning"]["priors"].items()}
+        series["param_reference_label"] = "prior from the table"
+    if vehicle is not None and vehicle.aero_table is not None:
+        grid = vehicle.aero_table.axes[0]
+        mach = np.linspace(grid[0], grid[-1], 100)
+        series["table_drag"] = (mach, vehicle.aero_table(mach, 0.0, 0.0)[:, 0])
+    metrics["metrics_version"] = 1
+    return Summary(metrics=metrics, series=series)
+
+
+_CONDITION = re.compile(r"^\s*(?P<name>[a-z_]+)(?::(?P<arg>[a-z_0-9]+))?\s*(?:(?P<op>[<>]=?)\s*(?P<value>[-+0-9.eE]+))?\s*$")
+FAIL_ON_HELP = ("rel_std:<param> > PCT (a parameter's relative sigma), cd_p95 > PCT, cd_median > PCT, cl_rms > PCT "
+                "(coefficient errors, where a truth exists), recon_ratio:<altitude|velocity> > X (identified over table RMSE "
+                "after the switch), identified_not_better")
+
+
+def check(metrics: dict, conditions) -> list[str]:
+    """Return the ``--fail-on`` conditions that hold (each a message); refuse a malformed one."""
+    failed = []
+    for text in conditions or ():
+        m = _CONDITION.match(text)
+        if not m:
+            raise UsageError(f"--fail-on {text!r}: expected one of: {FAIL_ON_HELP}")
+        name, arg, op, value = m["name"], m["arg"], m["op"], m["value"]
+        if name not in ("identified_not_better", "rel_std", "cd_p95", "cd_median", "cl_rms", "recon_ratio"):
+            raise UsageError(f"--fail-on {text!r}: unknown condition {name!r}; expected one of: {FAIL_ON_HELP}")
+        if name == "identified_not_better":
+            v = metrics["reconstruction"]["verdict"]
+            if v is None:
+                raise UsageError("--fail-on identified_not_better: the reconstruction has no table to compare with")
+            if not v["identified_closer"]:
+                failed.append("identified_not_better: the identified reconstruction is no closer to the telemetry than the table's")
+            continue
+        if op is None:
+            raise UsageError(f"--fail-on {text!r}: expected a comparison such as '> 5'")
+        if name == "rel_std":
+            if arg not in metrics["parameters"]:
+                raise UsageError(f"--fail-on {text!r}: the identification has no parameter {arg!r}; it has {', '.join(metrics['parameters'])}")
+            got = metrics["parameters"][arg]["rel_std_pct"]
+        elif name in ("cd_p95", "cd_median", "cl_rms"):
+            errors = metrics.get("coefficient_errors")
+            if errors is None:
+                raise UsageError(f"--fail-on {text!r}: the telemetry has no truth to measure coefficient errors against")
+            got = errors[f"{name}_pct"]
+        elif name == "recon_ratio":
+            v = (metrics["reconstruction"]["verdict"] or {}).get(arg)
+            if v is None:
+                raise UsageError(f"--fail-on {text!r}: no reconstruction ratio for {arg!r} (expected altitude or velocity, with a table)")
+            got = v["ratio"]
+        limit = float(value)
+        holds = {">": got > limit, ">=": got >= limit, "<": got < limit, "<=": got <= limit}[op]
+        if holds:
+            failed.append(f"{text.strip()}: got {got:.4g}")
+    return failed
+
+
+def run(telemetry_path, id_path, recon_path, output, json_path=None, fail_on=(), generated_at=None):
+    """Write the report (HTML or Markdown by ``output``'s extension) and the metrics; apply --fail-on."""
+    output = Path(output)
+    kind = output.suffix.lower()
+    if kind not in (".html", ".htm", ".md"):
+        raise UsageError(f"-o {output}: expected a .html or .md file")
+    summary = summarise(telemetry_path, id_path, recon_path)
+    failed = check(summary.metrics, fail_on)
+    from ..report import render
+
+    if kind == ".md":
+        render.write_markdown(summary, output, generated_at)
+    else:
+        render.write_html(summary, output, generated_at)
+    if json_path is not None:
+        text = json.dumps(summary.metrics, indent=2, sort_keys=True, default=float)
+        atomic_write(json_path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
+    if failed:
+        raise WorkFailed("--fail-on: " + "; ".join(failed) + f" (the report was written to {output})")
+    return summary

@@ -1,0 +1,147 @@
+"""``rocketid run``: the whole chain (ingest, identify, reconstruct, report) for one log or many.
+
+One log writes into ``--out-dir``; several (or a glob) write one folder each, in parallel
+across the cores, and an ``index.html`` that links every report with a line per flight.
+Without a log, the bundled sample ``sample_logs/excited-50hz`` is used, found from the
+installed package.
+"""
+
+from __future__ import annotations
+
+import glob
+import html
+import os
+from concurrent.futures import ProcessPoolExecutor
+from importlib import resources
+from pathlib import Path
+
+from ..errors import InputError, RocketidError
+from ..tables import atomic_write, read_metadata
+
+SAMPLE = "excited-50hz"
+STEPS = ("ingest", "identify", "reconstruct", "report")
+
+
+def sample_log() -> Path:
+    """Return the bundled sample log's path (its map and vehicle lie beside it)."""
+    return Path(str(resources.files("rocketid_cli").joinpath("sample_logs", SAMPLE, "flight.csv")))
+
+
+def expand(logs) -> list[Path]:
+    """Expand globs; refuse a pattern that matches nothing or a missing file."""
+    out = []
+    for item in logs:
+        if any(ch in item for ch in "*?["):
+            matches = sorted(glob.glob(item))
+            if not matches:
+                raise InputError("the pattern matches no file", file=item)
+            out += [Path(m) for m in matches]
+        else:
+            if not Path(item).exists():
+                raise InputError("log file not found", file=item)
+            out.append(Path(item))
+    return out
+
+
+def _beside(log: Path, name: str, given):
+    if given is not None:
+        return Path(given)
+    candidate = log.parent / name
+    return candidate if candidate.exists() else None
+
+
+def _is_telemetry(path: Path) -> bool:
+    if path.suffix.lower() != ".parquet":
+        return False
+    try:
+        return str(read_metadata(path).get("schema", "")).startswith("telemetry/")
+    except RocketidError:
+        return False
+
+
+def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> dict:
+    """Run the chain for one log into ``out_dir``; return its line of the index."""
+    from . import identify, ingest, reconstruct, report
+
+    log, out = Path(log), Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    map_path, vehicle_path = _beside(log, "map.toml", map_path), _beside(log, "vehicle.toml", vehicle_path)
+    tel, ident, recon = out / "telemetry.parquet", out / "identification.parquet", out / "reconstruction.parquet"
+    step = lambda i, name: progress(i / len(STEPS), name) if progress else None  # noqa: E731
+    step(0, "ingest")
+    if _is_telemetry(log):
+        tel = log
+    else:
+        from ..vehicle import load_vehicle
+
+        vehicle = load_vehicle(vehicle_path) if vehicle_path is not None else None
+        ingest.run(log, tel, map_path, vehicle, vehicle_path)
+    step(1, "identify")
+    identify.run(tel, ident, vehicle_path if _is_telemetry(log) else None)
+    step(2, "reconstruct")
+    reconstruct.run(tel, ident, recon)
+    step(3, "report")
+    summary = report.run(tel, ident, recon, out / "report.html", out / "metrics.json")
+    report.run(tel, ident, recon, out / "report.md")
+    m = summary.metrics
+    verdict = m["reconstruction"]["verdict"]
+    return {"log": str(log), "folder": str(out), "model": m["model"], "converged_at": m["converged_at"],
+            "cd0": m["parameters"].get("cd0"), "identified_closer": None if verdict is None else verdict["identified_closer"],
+            "warnings": len(m["warnings"]), "error": None}
+
+
+def _worker(args):
+    log, out, map_path, vehicle_path = args
+    try:
+        return run_one(log, out, map_path, vehicle_path)
+    except RocketidError as exc:
+        return {"log": str(log), "folder": str(out), "error": str(exc), "exit_code": exc.exit_code}
+
+
+def run_many(logs, out_dir, map_path=None, vehicle_path=None, jobs=None, progress=None) -> list[dict]:
+    """Run every log into its own folder of ``out_dir``, in parallel; write ``index.html``."""
+    out = Path(out_dir)
+    names = {}
+    tasks = []
+    for log in logs:
+        stem = log.stem if log.stem not in ("flight", "log") else f"{log.parent.name}-{log.stem}"
+        names[stem] = names.get(stem, 0) + 1
+        folder = out / (stem if names[stem] == 1 else f"{stem}-{names[stem]}")
+        tasks.append((log, folder, map_path, vehicle_path))
+    jobs = jobs or min(len(tasks), os.cpu_count() or 1)
+    results = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        for i, r in enumerate(pool.map(_worker, tasks), start=1):
+            results.append(r)
+            if progress:
+                progress(i / len(tasks), f"{i} of {len(tasks)} flights ({Path(r['log']).name}: {'failed' if r['error'] else 'done'})")
+    write_index(out, results)
+    return results
+
+
+def write_index(out: Path, results: list[dict]) -> None:
+    """Write ``index.html``: a line per flight, linking its report."""
+    rows = []
+    for r in results:
+        link = os.path.relpath(Path(r["folder"]) / "report.html", out)
+        if r["error"]:
+            rows.append(f"<tr><td class=l>{html.escape(Path(r['log']).name)}</td><td class=l colspan=5 style='color:#a00'>failed: "
+                        f"{html.escape(r['error'])}</td></tr>")
+            continue
+        cd0 = r["cd0"]
+        cd0_text = f"{cd0['value']:.4g} ± {cd0['std']:.2g}" if cd0 else "–"
+        conv = "–" if r["converged_at"] is None else f"{r['converged_at']:.2f} s"
+        closer = {True: "yes", False: "no", None: "–"}[r["identified_closer"]]
+        rows.append(f"<tr><td class=l><a href='{html.escape(link)}'>{html.escape(Path(r['log']).name)}</a></td>"
+                    f"<td class=l>{r['model']}</td><td>{cd0_text}</td><td>{conv}</td><td>{closer}</td><td>{r['warnings']}</td></tr>")
+    page = f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>rocketid: {len(results)} flights</title>
+<style>body {{ font-family: Helvetica, Arial, sans-serif; max-width: 60rem; margin: 2rem auto; padding: 0 1rem; }}
+table {{ border-collapse: collapse; }} th, td {{ border: 1px solid #ccc; padding: 0.25rem 0.5rem; text-align: right; }}
+th {{ background: #f3f3f3; }} .l {{ text-align: left; }}</style></head>
+<body><h1>rocketid: {len(results)} flights</h1>
+<table><tr><th class=l>flight</th><th class=l>model</th><th>cd0</th><th>converged at</th><th>identified closer than table</th><th>warnings</th></tr>
+{chr(10).join(rows)}
+</table></body></html>
+"""
+    atomic_write(out / "index.html", lambda tmp: Path(tmp).write_text(page, encoding="utf-8"))

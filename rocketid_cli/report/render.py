@@ -43,7 +43,8 @@ def _svg(fig) -> str:
     buf = io.StringIO()
     fig.savefig(buf, format="svg", metadata={"Date": None}, bbox_inches="tight")
     text = buf.getvalue()
-    return text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: inline in HTML
+    text = text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: inline in HTML
+    return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)  # and the RDF block, with its namespace URIs
 
 
 def write_html(summary, output, generated_at=None):

@@ -117,7 +117,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
     return Summary(metrics=metrics, series=series)
 
 
-_CONDITION = re.compile(r"^\s*(?P<name>[a-z_]+)(?::(?P<arg>[a-z_0-9]+))?\s*(?:(?P<op>[<>]=?)\s*(?P<value>[-+0-9.eE]+))?\s*$")
+_CONDITION = re.compile(r"^\s*(?P<name>[a-z][a-z_0-9]*)(?::(?P<arg>[a-z_0-9]+))?\s*(?:(?P<op>[<>]=?)\s*(?P<value>[-+0-9.eE]+))?\s*$")
 FAIL_ON_HELP = ("rel_std:<param> > PCT (a parameter's relative sigma), cd_p95 > PCT, cd_median > PCT, cl_rms > PCT "
                 "(coefficient errors, where a truth exists), recon_ratio:<altitude|velocity> > X (identified over table RMSE "
                 "after the switch), identified_not_better")

@@ -1,0 +1,30 @@
+import subprocess
+import sys
+from pathlib import Path
+
+SCRIPT = str(Path(sys.executable).parent / "rocketid")
+
+
+def test_run_without_a_log_from_an_empty_folder_makes_the_report(tmp_path):
+    r = subprocess.run([SCRIPT, "run", "--out-dir", "X"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "X"
+    for name in ("telemetry.parquet", "identification.parquet", "reconstruction.parquet", "report.html", "report.md", "metrics.json"):
+        assert (out / name).is_file(), name
+    assert "\x1b[" not in r.stderr  # plain progress lines off a terminal
+
+
+def test_run_a_batch_writes_an_index(tmp_path):
+    sample = Path(__file__).resolve().parents[2] / "sample_logs"
+    r = subprocess.run([SCRIPT, "run", str(sample / "paper-10hz" / "flight.csv"), str(sample / "excited-50hz" / "flight.csv"),
+                        "--out-dir", str(tmp_path / "B"), "-q"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    index = (tmp_path / "B" / "index.html").read_text()
+    for folder in ("paper-10hz-flight", "excited-50hz-flight"):
+        assert f"href='{folder}/report.html'" in index
+        assert (tmp_path / "B" / folder / "report.html").is_file()
+
+
+def test_run_a_pattern_that_matches_nothing_is_refused(tmp_path):
+    r = subprocess.run([SCRIPT, "run", str(tmp_path / "*.csv"), "--out-dir", str(tmp_path / "O")], capture_output=True, text=True)
+    assert r.returncode == 2 and "the pattern matches no file" in r.stderr and not (tmp_path / "O").exists()

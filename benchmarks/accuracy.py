@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rocketid_cli.core import aero
 from rocketid_cli.stages import identify, simulate
+from rocketid_cli.stages.common import truth_reference
 from rocketid_cli.vehicle import default_vehicle
 
 FLIGHTS = {
@@ -47,10 +47,7 @@ def main():
             cd_err = np.abs(c["cd"][sel] / tel["true_cd"].to_numpy()[ti][sel] - 1)
             true_cl = tel["true_cl"].to_numpy()[ti][sel]
             cl_rms = np.sqrt(np.mean((c["cl"][sel] - true_cl) ** 2)) / np.sqrt(np.mean(true_cl**2))
-            T = tel[(tel["time"] >= m["window"]["start"] + 8.0) & (tel["time"] <= m["window"]["end"])]
-            ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[k].to_numpy() for k in (
-                "true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator", "true_pitch_rate", "true_velocity")), 1.6)))
-            ref["cl_alpha_star"] = float(np.linalg.lstsq(T["true_alpha"].to_numpy()[:, None], T["true_cl"].to_numpy(), rcond=None)[0][0])
+            ref = truth_reference(tel, m["window"]["start"] + 8.0, m["window"]["end"], default_vehicle().reference_length)
             params = " ".join(f"{p} {100 * (np.mean(c[p][sel]) / ref[p] - 1):+.1f}%" for p in m["parameters"] if not p.startswith("bias"))
             print(f"{name:40s} {m['model']:6s} {100 * np.median(cd_err):6.2f}% {100 * np.percentile(cd_err, 95):6.2f}% "
                   f"{100 * cl_rms:6.2f}%  {params}  ({elapsed:.1f} s)")

@@ -13,12 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import aero
-from ..core.atmosphere import isa
 from ..errors import UsageError, WorkFailed
 from ..tables import atomic_write, read_table
 from ..vehicle import vehicle_from_metadata
-from .common import present
+from .common import present, truth_reference
 
 EVAL_AFTER = 8.0  # s after the window start from which coefficient errors count (the acceptance tests')
 
@@ -27,15 +25,6 @@ EVAL_AFTER = 8.0  # s after the window start from which coefficient errors count
 class Summary:
     metrics: dict  # JSON-able: everything the tables and --json show
     series: dict  # arrays for the figures
-
-
-def _truth_fit(tel, t0, t1, reference_length):
-    t = tel["time"].to_numpy(dtype=float)
-    T = tel[(t >= t0) & (t <= t1)]
-    cols = ("true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator", "true_pitch_rate", "true_velocity")
-    ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[c].to_numpy(dtype=float) for c in cols), reference_length)))
-    ref["cl_alpha_star"] = float(np.linalg.lstsq(T["true_alpha"].to_numpy(dtype=float)[:, None], T["true_cl"].to_numpy(dtype=float), rcond=None)[0][0])
-    return ref
 
 
 def summarise(telemetry_path, id_path, recon_path) -> Summary:
@@ -89,7 +78,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
     if truth:
         series["reference"] = {k: tel[f"true_{k}"].to_numpy(dtype=float)[idx] for k in ("cl", "cd", "cm")}
         series["reference_label"] = "truth"
-        series["param_reference"] = _truth_fit(tel, w["start"] + EVAL_AFTER, w["end"], vehicle.reference_length if vehicle else 1.0)
+        series["param_reference"] = truth_reference(tel, w["start"] + EVAL_AFTER, w["end"], vehicle.reference_length if vehicle else 1.0)
         series["param_reference_label"] = "least-squares fit of the truth"
         ev = ti >= w["start"] + EVAL_AFTER
         cd_err = np.abs(series["cd"][ev] / series["reference"]["cd"][ev] - 1)

@@ -10,8 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rocketid_cli.core import aero
 from rocketid_cli.stages import identify, simulate
+from rocketid_cli.stages.common import truth_reference
 from rocketid_cli.vehicle import default_vehicle
 
 FLIGHTS = {  # name: simulate settings
@@ -66,15 +66,9 @@ def test_the_papers_10hz_unexcited_case(flights, name):
     assert 100 * cl_rms <= 5.0, f"{name}: expected the cl RMS error to be at most 5 % of its RMS, but got {100 * cl_rms:.2f} %"
 
 
-def _reference(telemetry, result, lumped=False):
+def _reference(telemetry, result):
     m = result.metadata
-    t = telemetry["time"].to_numpy()
-    T = telemetry[(t >= m["window"]["start"] + 8.0) & (t <= m["window"]["end"])]
-    if lumped:
-        return {"cl_alpha_star": float(np.linalg.lstsq(T["true_alpha"].to_numpy()[:, None], T["true_cl"].to_numpy(), rcond=None)[0][0])}
-    ref = aero.fit_full_model(*(T[c].to_numpy() for c in ("true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator",
-                                                         "true_pitch_rate", "true_velocity")), 1.6)
-    return dict(zip(aero.FULL, ref))
+    return truth_reference(telemetry, m["window"]["start"] + 8.0, m["window"]["end"], 1.6)
 
 
 def _mean_estimate(result, name):
@@ -108,7 +102,7 @@ def test_lumped_model_recovers_cl_alpha_star(tmp_path):
         path = tmp_path / f"p{seed}.parquet"
         simulate.run(path, default_vehicle(), [], seed=seed)
         result, _ = identify.identify(path, model="lumped", end=25.0)
-        ref = _reference(pd.read_parquet(path), result, lumped=True)["cl_alpha_star"]
+        ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
         errors.append(100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1))
     assert max(errors) <= 6.0, f"expected cl_alpha_star within 6 % on every seed, but got {errors}"
     assert np.mean(errors) <= 3.0, f"expected cl_alpha_star within 3 % on average, but got {np.mean(errors):.1f} % ({errors})"

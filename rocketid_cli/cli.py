@@ -14,7 +14,7 @@ import typer
 
 app = typer.Typer(
     name="rocketid",
-    help="Identify a rocket's aerodynamic coefficients from its flight log (UKF, after Tang et al. 2024).",
+    help="Identify a rocket's aerodynamic coefficients from its flight log with an unscented Kalman filter.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
@@ -37,7 +37,7 @@ def _version(value: bool) -> None:
 def _root(
     version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
 ):
-    """Identify a rocket's aerodynamic coefficients from its flight log (UKF, after Tang et al. 2024).
+    """Identify a rocket's aerodynamic coefficients from its flight log with an unscented Kalman filter.
 
     Every table is Parquet in SI units (CONTRACT.md). Bad input exits 2 with one line on
     stderr; work that could not be done exits 1.

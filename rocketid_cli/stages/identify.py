@@ -112,12 +112,13 @@ def table_priors(vehicle, mach: float) -> dict:
 PAD_DRIFT = {"accel_x": 0.03, "accel_y": 0.03, "pitch_rate": 2e-4}  # how far a bias may move from the pad to the flight
 
 
-def pad_biases(frame, meta, biases, noise):
+def pad_biases(frame, meta, biases, noise, elevation=None):
     """Return {channel: (bias, sigma)} measured on the pad, before liftoff.
 
     At rest on the rail the gyro reads its bias, and the accelerometers read gravity resolved
     on the body axes, a_x = g sin(phi) + b_x and a_y = g cos(phi) + b_y, with the pitch phi
-    logged on the pad. Needs at least 3 pad samples (and a pitch channel for the accelerometers).
+    logged on the pad, or else the vehicle's launch ``elevation`` (rad). Needs at least 3 pad
+    samples (and one of those attitudes for the accelerometers).
     """
     liftoff = meta.get("liftoff_time")
     if liftoff is None:
@@ -131,8 +132,8 @@ def pad_biases(frame, meta, biases, noise):
     n = int(pad.sum())
     if "pitch_rate" in biases and present(frame, "pitch_rate"):
         out["pitch_rate"] = (float(np.nanmean(col("pitch_rate"))), float(np.hypot(noise["pitch_rate"] / np.sqrt(n), PAD_DRIFT["pitch_rate"])))
-    if present(frame, "pitch"):
-        phi = float(np.nanmean(col("pitch")))
+    phi = float(np.nanmean(col("pitch"))) if present(frame, "pitch") and np.isfinite(col("pitch")).any() else elevation
+    if phi is not None:
         g = G0
         for c, comp in (("accel_x", np.sin(phi)), ("accel_y", np.cos(phi))):
             if c in biases and present(frame, c):
@@ -367,7 +368,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # Bias states where the flight makes them observable: accel_x against the altitude (and
     # speed) history, the gyro against the pitch channel. The normal accelerometer's bias trades
     # against the lift slope and alpha in flight (tests/acceptance show it absorbing model
-    # error), so it is measured on the pad instead, where a pitch channel gives the attitude.
+    # error), so it is measured on the pad instead, where a pitch channel (or the vehicle's
+    # launch elevation) gives the attitude.
     bias_candidates = ["accel_x"] + (["pitch_rate"] if chosen != "drag" and "pitch" in channels else [])
     if estimate_bias is False:
         biases = ()
@@ -406,7 +408,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         else:
             priors[p] = GENERIC_PRIORS[p], "generic"
     pad = pad_biases(frame, meta, biases + (("accel_y",) if estimate_bias is not False else ()),
-                     {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED})
+                     {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED},
+                     np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None)
     fixed_bias = {}
     if "accel_y" in channels and "accel_y" in pad:
         fixed_bias["accel_y"] = pad["accel_y"]

@@ -169,7 +169,6 @@ class Trajectory:
     time: np.ndarray  # s, log time
     state: np.ndarray
     on_rail: np.ndarray  # bool
-    command: np.ndarray  # (n, 4) fin commands held over the step that starts there
     liftoff_time: float
     rail_exit_time: float
     burnout_time: float
@@ -188,7 +187,6 @@ def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
     n_max = int(np.ceil(t_end / dt - 1e-9)) + 1
     states = np.empty((n_max, 10))
     rail = np.empty(n_max, dtype=bool)
-    commands = np.zeros((n_max, 4))
     s = np.zeros(10)
     s[PHI] = setup.elevation
     s[FINS] = 0.0
@@ -212,7 +210,6 @@ def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
             landed = True
             n = k + 1
             rail[k] = on_rail
-            commands[k] = command
             break
         if not on_rail and t_ign >= next_tick - 1e-12:
             error = s[PHI] - pitch_command(setup, t_ign)
@@ -220,7 +217,6 @@ def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
             command = de * FIN_SIGN + setup.fin_offsets
             next_tick += tick * max(1, np.floor((t_ign - next_tick) / tick) + 1)
         rail[k] = on_rail
-        commands[k] = command
         n = k + 1
         if k == n_max - 1:
             break
@@ -237,7 +233,6 @@ def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
         time=np.arange(n) * dt,
         state=states[:n].copy(),
         on_rail=rail[:n].copy(),
-        command=commands[:n].copy(),
         liftoff_time=float(liftoff),
         rail_exit_time=float(rail_exit),
         burnout_time=float(burnout),

@@ -50,6 +50,7 @@ class IdentifyResult:
     columns: dict
     metadata: dict
     warnings: list
+    settings: dict  # the command's settings, for the file's metadata
 
 
 def _mad_noise(y, floor):
@@ -491,8 +492,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     }
     settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias, "smooth": smooth,
                      "vehicle": None if vehicle_path is None else str(vehicle_path), "tuning": None if tuning_path is None else str(tuning_path)}
-    metadata["settings_resolved"] = settings_meta
-    return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings), vehicle_inputs
+    return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings, settings=settings_meta), vehicle_inputs
 
 
 def _columns(layout, result, t, elevator, mass, airframe, channels):
@@ -589,6 +589,5 @@ def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end
     """Identify and write the identification table to ``output`` (atomically)."""
     result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path, progress, smooth)
     inputs = [input_record(telemetry_path)] + vehicle_inputs + ([input_record(tuning_path)] if tuning_path else [])
-    settings = result.metadata.pop("settings_resolved")
-    write_table(output, result.columns, "identification", "identify", settings, inputs, result.metadata)
+    write_table(output, result.columns, "identification", "identify", result.settings, inputs, result.metadata)
     return result

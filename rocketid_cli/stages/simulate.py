@@ -14,7 +14,7 @@ import numpy as np
 from ..core import flight, sensors
 from ..errors import UsageError, VehicleError
 from ..tables import write_table
-from ..vehicle import TRUTH_KEYS, Vehicle
+from ..vehicle import SENSOR_CHANNELS, TRUTH_KEYS, Vehicle
 
 MAX_STEP = 0.005  # s, the largest internal RK4 step (the short-period mode needs it)
 _TRUTH_SOURCES = {"altitude": ("state", flight.H), "velocity": ("state", flight.V), "pitch": ("state", flight.PHI),
@@ -130,7 +130,7 @@ def simulate(vehicle: Vehicle, seed: int = 0, rate_hz: float | None = None, trut
     fine.update({"elevator": d["elevator"], "accel_x": d["accel_x"], "accel_y": d["accel_y"]})
     columns = {"time": t_samples}
     realised = {}
-    for name in _ordered(vehicle.sensors.channels):
+    for name in [c for c in SENSOR_CHANNELS if c in vehicle.sensors.channels]:  # a fixed order of draws
         spec = vehicle.sensors.errors[name]
         ch = sensors.Channel(**spec.__dict__)
         columns[name], realised[name] = sensors.read(ch, traj.time, fine[name], t_samples, rng)
@@ -162,12 +162,6 @@ def simulate(vehicle: Vehicle, seed: int = 0, rate_hz: float | None = None, trut
         "warnings": warnings,
     }
     return SimulationResult(columns=columns, metadata=metadata, summary=summary, warnings=warnings)
-
-
-def _ordered(channels):
-    from ..vehicle import SENSOR_CHANNELS
-
-    return [c for c in SENSOR_CHANNELS if c in channels]
 
 
 def flight_summary(setup: flight.FlightSetup, traj: flight.Trajectory, d: dict) -> dict:

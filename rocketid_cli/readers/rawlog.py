@@ -10,7 +10,6 @@ Empty cells and ``nan``/``NA``/``null`` are missing values.
 from __future__ import annotations
 
 import csv
-import io
 from dataclasses import dataclass, field
 
 import numpy as np

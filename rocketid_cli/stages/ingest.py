@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..colmap import CANONICAL, ColumnMap, ColumnSpec, load_map
+from ..colmap import CANONICAL, ColumnSpec, load_map
 from ..core import atmosphere, events
 from ..core.atmosphere import G0
 from ..core.resample import resample

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from rocketid_cli.core import atmosphere, flight
+from rocketid_cli.core import atmosphere
 from rocketid_cli.core.sensors import Channel, read
 from rocketid_cli.errors import UsageError, VehicleError
 from rocketid_cli.stages.simulate import internal_step, parse_truth_scale, simulate

@@ -8,7 +8,6 @@ from rocketid_cli.aero_table import load_aero_table, parse_aero_table
 from rocketid_cli.errors import VehicleError
 from rocketid_cli.vehicle import default_vehicle, load_vehicle, vehicle_from_metadata
 
-from ..conftest import default_vehicle_text
 
 MINIMAL = """name = "demo"
 mass = 12.0

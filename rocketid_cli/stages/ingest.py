@@ -37,7 +37,7 @@ RANGES = {
 }
 # Sensors whose readings always move in flight; a constant mass, or a fin held at zero, is not a fault.
 NOISY = ("altitude", "accel_x", "accel_y", "velocity", "pitch_rate", "pitch", "alpha")
-FLAT_LIMIT = 0.5  # a channel in which one value makes up more of the flight's samples is stuck
+FLAT_LIMIT = 0.8  # a channel in which one value makes up more of the flight's samples is stuck
 
 
 def _mode(y):

@@ -116,6 +116,12 @@ def pad_biases(frame, meta, biases, noise, elevation=None):
     out = {}
     col = lambda c: frame[c].to_numpy(dtype=float)[pad]  # noqa: E731
     n = int(pad.sum())
+    # At rest? The altitude still and the accelerometers reading about one g.
+    h = col("altitude")
+    axes = [col(c) for c in ("accel_x", "accel_y") if present(frame, c)]
+    g_read = np.sqrt(sum(np.nanmedian(a) ** 2 for a in axes))
+    if np.nanmax(h) - np.nanmin(h) > 10.0 or (len(axes) == 2 and abs(g_read / G0 - 1.0) > 0.1):
+        return {}
     if "pitch_rate" in biases and present(frame, "pitch_rate"):
         out["pitch_rate"] = (float(np.nanmean(col("pitch_rate"))), float(np.hypot(noise["pitch_rate"] / np.sqrt(n), PAD_DRIFT["pitch_rate"])))
     phi = float(np.nanmean(col("pitch"))) if present(frame, "pitch") and np.isfinite(col("pitch")).any() else elevation

@@ -104,7 +104,7 @@ def _range_check(name, y, log, spec, lines, warnings, report):
     return y
 
 
-def _defect(name, y, t, flight, liftoff, apogee_time):
+def _defect(name, y, t, flight, liftoff, apogee_time, starts_in_flight=False):
     """Return why channel ``name`` cannot be trusted, or None."""
     if not np.isfinite(y).any():
         return "empty (no values)"
@@ -118,7 +118,7 @@ def _defect(name, y, t, flight, liftoff, apogee_time):
             turn = float(np.trapezoid(y[up], t[up]))
             if abs(turn) > 2 * np.pi:
                 return f"implausible: it integrates to {np.degrees(turn):.0f} deg of pitch between liftoff and apogee"
-    if name == "accel_x" and liftoff is not None:
+    if name == "accel_x" and liftoff is not None and not starts_in_flight:  # the log holds the boost
         boost = (t >= liftoff) & (t <= liftoff + 0.5) & np.isfinite(y)
         if boost.sum() >= 3 and np.median(y[boost]) < 1.5 * G0:
             return f"implausible: it reads {np.median(y[boost]) / G0:.2f} g in the first 0.5 s after liftoff, where a boost exceeds 1.5 g"
@@ -171,12 +171,15 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     liftoff_alt = events.detect_liftoff(t, None, raw["altitude"])
     apogee_time, apogee = events.detect_apogee(t, raw["altitude"])
     flight = t >= (liftoff_alt if liftoff_alt is not None else t[0])
+    # A logger switched on in flight climbs 20 m in its first half second: it has no boost to check.
+    early = raw["altitude"][t <= t[0] + 0.5]
+    starts_in_flight = bool(np.isfinite(early).sum() >= 2 and np.nanmax(early) - np.nanmin(early) > 20.0)
     for name in [n for n in raw if n != "time"]:
-        why = _defect(name, raw[name], t, flight, liftoff_alt, apogee_time)
+        why = _defect(name, raw[name], t, flight, liftoff_alt, apogee_time, starts_in_flight)
         if why is None:
             continue
         spec = cmap.columns[name]
-        if name in alt and _defect(name, alt[name], t, flight, liftoff_alt, apogee_time) is None:
+        if name in alt and _defect(name, alt[name], t, flight, liftoff_alt, apogee_time, starts_in_flight) is None:
             warnings.append(f"{log.source}: column {spec.describe()} ({name}) is {why}; using {fallbacks[name].describe()} instead")
             report[name] = {**report[name], "status": "replaced", "reason": why, "source": fallbacks[name].describe(),
                             "unit": fallbacks[name].unit, "replaced": spec.describe()}
@@ -188,10 +191,14 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         report[name] = {**report[name], "status": "dropped", "reason": why}
         del raw[name]
 
-    liftoff = events.detect_liftoff(t, raw.get("accel_x"), raw["altitude"])
-    burnout = events.detect_burnout(t, raw.get("accel_x"), liftoff)
-    if liftoff is None:
-        warnings.append(f"{log.source}: no liftoff found (no sustained 2 g, no sustained 20 m climb)")
+    if starts_in_flight:
+        liftoff = burnout = None
+        warnings.append(f"{log.source}: the log starts in flight (it climbs over 20 m in its first 0.5 s): no pad, liftoff or burnout")
+    else:
+        liftoff = events.detect_liftoff(t, raw.get("accel_x"), raw["altitude"])
+        burnout = events.detect_burnout(t, raw.get("accel_x"), liftoff)
+        if liftoff is None:
+            warnings.append(f"{log.source}: no liftoff found (no sustained 2 g, no sustained 20 m climb)")
     gaps = events.find_gaps(t)
     native_rate = 1.0 / float(np.median(np.diff(t)))
     columns = {"time": t}

@@ -167,3 +167,13 @@ def test_any_csv_the_map_describes_ingests_to_the_direct_conversion(tmp_path_fac
     out = ingest(tmp / "log.csv", tmp / "m.toml").columns
     np.testing.assert_allclose(out["altitude"], h * alt_unit[1], rtol=1e-12)
     np.testing.assert_allclose(out["accel_x"], a * acc_unit[1], rtol=1e-12, atol=1e-12)
+
+
+def test_a_log_that_starts_in_the_coast_keeps_its_accelerometer(tmp_path, vendor, excited_flight):
+    # A logger switched on after burnout: no pad, no boost; decelerating from the first row.
+    c = {k: v[v.shape[0] // 5:] if hasattr(v, "shape") else v for k, v in excited_flight.columns.items()}
+    log, cmap = tmp_path / "coast.csv", tmp_path / "map.toml"
+    vendor.write_vendor_csv(c, log, 50.0)
+    cmap.write_text(vendor.MAP)
+    result = ingest(log, cmap)
+    assert result.channels["accel_x"]["status"] == "ok" and "accel_x" in result.columns

@@ -18,7 +18,7 @@ from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
 from .common import present, resolve_vehicle
 from .idsetup import (BIAS_PRIOR, BIAS_WALK, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
-                      UNITS, WALK_FACTOR, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
+                      UNITS, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
                       load_tuning, pad_biases, table_priors)
 
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
@@ -133,7 +133,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     sig0 = np.concatenate([s_dyn, [priors[p][0][1] for p in params], [bias_sigma[b] for b in biases]])
     walk_frac = float(tuning.get("process", {}).get("parameters", PARAM_WALK))
     q = [float(tuning.get("process", {}).get(s, STATE_WALK[s])) for s in layout.dynamic]
-    q += [walk_frac * WALK_FACTOR.get(p, 1.0) * max(abs(priors[p][0][0]), PRIOR_FLOOR[p]) for p in params]
+    q += [walk_frac * max(abs(priors[p][0][0]), PRIOR_FLOOR[p]) for p in params]
     q += [BIAS_WALK[b] for b in biases]
     settings = ukf_filter.FilterSettings(**{k: float(v) for k, v in tuning.get("filter", {}).items()})
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])

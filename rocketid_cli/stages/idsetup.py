@@ -27,8 +27,6 @@ GENERIC_PRIORS = {
 PRIOR_FLOOR = {"cl_alpha": 1.0, "cl_delta_e": 1.0, "cd0": 0.05, "cd_alpha2": 1.0, "cm_alpha": 0.3, "cm_delta_e": 0.3,
                "cm_q": 2.0, "cl_alpha_star": 1.0}
 PARAM_WALK = 0.01  # parameters drift as a random walk of this fraction of |prior| (or its floor) per sqrt(s)
-# cd0 follows the drag curve's Mach dependence (the drag model estimates nothing else), so it walks faster.
-WALK_FACTOR = {"cd0": 2.0}
 # Process noise of the dynamic states, one sigma per sqrt(s): model error of the equations.
 STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, "pitch_rate": 0.05, "flight_path": 0.01}
 BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma of the turn-on bias

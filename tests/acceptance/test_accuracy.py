@@ -46,23 +46,13 @@ def _errors(telemetry, result):
     return cd_err, cl_rms
 
 
-@pytest.mark.parametrize("name", ["excited-50hz-a", "excited-50hz-b", "truth-off-20hz"])
-def test_excited_flights_meet_the_papers_two_percent(flights, name):
-    cd_err, cl_rms = _errors(*flights[name])
-    p95 = 100 * np.percentile(cd_err, 95)
-    assert p95 <= 2.0, f"{name}: expected the cd 95th-percentile error to be at most 2 %, but got {p95:.2f} %"
-    assert 100 * cl_rms <= 5.0, f"{name}: expected the cl RMS error to be at most 5 % of its RMS, but got {100 * cl_rms:.2f} %"
-
-
-@pytest.mark.parametrize("name", ["paper-10hz-a", "paper-10hz-b"])
-def test_the_papers_10hz_unexcited_case(flights, name):
-    # The paper's own case: 10 Hz, no excitation, biases estimated. Lift meets the figure;
-    # drag's 95th percentile reaches 2.1 % at apogee, where the dynamic pressure is a tenth
-    # of its coast maximum and a 0.01 m/s² accelerometer bias moves cd by 1.4 % (README).
+@pytest.mark.parametrize("name", list(FLIGHTS))
+def test_flights_meet_the_papers_two_percent(flights, name):
+    # Every flight, the paper's own 10 Hz unexcited case included, with biases estimated.
     cd_err, cl_rms = _errors(*flights[name])
     p95, median = 100 * np.percentile(cd_err, 95), 100 * np.median(cd_err)
+    assert p95 <= 2.0, f"{name}: expected the cd 95th-percentile error to be at most 2 %, but got {p95:.2f} %"
     assert median <= 1.0, f"{name}: expected the cd median error to be at most 1 %, but got {median:.2f} %"
-    assert p95 <= 2.5, f"{name}: expected the cd 95th-percentile error to be at most 2.5 %, but got {p95:.2f} %"
     assert 100 * cl_rms <= 5.0, f"{name}: expected the cl RMS error to be at most 5 % of its RMS, but got {100 * cl_rms:.2f} %"
 
 

@@ -59,6 +59,10 @@ def _guard(debug: bool, work):
         if debug:
             raise
         _fail(str(exc), exc.exit_code)
+    except OSError as exc:  # a file the system refused (permissions, a full disk): say which, not a traceback
+        if debug:
+            raise
+        _fail(f"{exc.filename or 'a file'}: {exc.strerror or exc}", 2)
     except KeyboardInterrupt:
         _fail("interrupted; no output was written", 130)
 

@@ -81,11 +81,12 @@ def parameters(s):
         ax.set_title(f"{name} ({UNITS.get(name, '-')})", fontsize=9)
     for ax in axes.ravel()[n:]:
         ax.set_visible(False)
-    axes.ravel()[0].legend(loc="best")
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle("Parameter histories with their ±1σ band (paper Figs. 5 and 10)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.legend(handles, labels, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 0.955))
     return fig
 
 
@@ -162,10 +163,14 @@ def consistency(s):
     n = len(inn)
     fig, axes = plt.subplots(n + 1, 1, sharex=True, figsize=(8, 1.5 * (n + 1)))
     axes = np.atleast_1d(axes)
+    units = {"accel_x": "m/s²", "accel_y": "m/s²", "altitude": "m", "velocity": "m/s", "pitch_rate": "rad/s", "pitch": "rad", "alpha": "rad"}
     for ax, (ch, (y, sd)) in zip(axes, inn.items()):
         ax.fill_between(s["t_id"], -2 * sd, 2 * sd, color=C["band"], alpha=0.2, lw=0, label="±2σ predicted")
         ax.plot(s["t_id"], y, color=C["identified"], lw=0.8)
-        ax.set_ylabel(ch, fontsize=8)
+        typical = np.nanmedian(sd)
+        if np.isfinite(typical) and typical > 0:
+            ax.set_ylim(-5 * typical, 5 * typical)  # the first steps' wide bounds would hide the rest
+        ax.set_ylabel(f"{ch}\n({units.get(ch, '')})", fontsize=8)
     if axes[0].get_legend_handles_labels()[0]:
         axes[0].legend(loc="best")
     ax = axes[-1]
@@ -180,6 +185,7 @@ def consistency(s):
     ax.set_xlabel("time (s)")
     ax.legend(loc="best")
     fig.suptitle("Filter consistency: innovations and normalised innovation squared")
+    fig.tight_layout()
     return fig
 
 

@@ -152,23 +152,38 @@ def check(metrics: dict, conditions) -> list[str]:
     return failed
 
 
-def run(telemetry_path, id_path, recon_path, output, json_path=None, fail_on=(), generated_at=None):
-    """Write the report (HTML or Markdown by ``output``'s extension) and the metrics; apply --fail-on."""
-    output = Path(output)
-    kind = output.suffix.lower()
+def _kind(output) -> str:
+    kind = Path(output).suffix.lower()
     if kind not in (".html", ".htm", ".md"):
         raise UsageError(f"-o {output}: expected a .html or .md file")
-    summary = summarise(telemetry_path, id_path, recon_path)
-    failed = check(summary.metrics, fail_on)
+    return kind
+
+
+def write(summary: Summary, output, generated_at=None) -> None:
+    """Render ``summary`` to ``output``: Markdown for .md, self-contained HTML for .html."""
     from ..report import render
 
-    if kind == ".md":
-        render.write_markdown(summary, output, generated_at)
+    if _kind(output) == ".md":
+        render.write_markdown(summary, Path(output), generated_at)
     else:
-        render.write_html(summary, output, generated_at)
+        render.write_html(summary, Path(output), generated_at)
+
+
+def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=(), generated_at=None):
+    """Write the report to each of ``outputs`` (HTML or Markdown by extension) and the metrics; apply --fail-on.
+
+    ``outputs`` is one path or a list of them; the tables are read and summarised once.
+    """
+    outputs = [outputs] if isinstance(outputs, (str, Path)) else list(outputs)
+    for output in outputs:
+        _kind(output)
+    summary = summarise(telemetry_path, id_path, recon_path)
+    failed = check(summary.metrics, fail_on)
+    for output in outputs:
+        write(summary, output, generated_at)
     if json_path is not None:
         text = json.dumps(summary.metrics, indent=2, sort_keys=True, default=float)
         atomic_write(json_path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
     if failed:
-        raise WorkFailed("--fail-on: " + "; ".join(failed) + f" (the report was written to {output})")
+        raise WorkFailed("--fail-on: " + "; ".join(failed) + f" (the report was written to {', '.join(map(str, outputs))})")
     return summary

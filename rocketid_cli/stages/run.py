@@ -81,8 +81,7 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     step(2, "reconstruct")
     reconstruct.run(tel, ident, recon)
     step(3, "report")
-    summary = report.run(tel, ident, recon, out / "report.html", out / "metrics.json")
-    report.run(tel, ident, recon, out / "report.md")
+    summary = report.run(tel, ident, recon, [out / "report.html", out / "report.md"], out / "metrics.json")
     m = summary.metrics
     verdict = m["reconstruction"]["verdict"]
     return {"log": str(log), "folder": str(out), "model": m["model"], "converged_at": m["converged_at"],

@@ -55,3 +55,21 @@ def test_jackpot_firm_log_with_a_tilted_imu_and_pressure_altitude():
     assert 4.0 < np.median(a[boost]) / 9.80665 < 10.0
     # The logger's buffer left a long gap before the flight: listed, not filled.
     assert len(m["gaps"]) == 1 and m["gaps"][0]["duration"] > 1000
+
+
+def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
+    # The team's design Cd 0.38 against the flight's: the airbrakes deployed early in the
+    # coast (metadata.json), so the identified drag reconstructs the climb more closely.
+    from rocketid_cli.stages import identify, reconstruct
+    from rocketid_cli.stages.ingest import run as ingest_run
+    from rocketid_cli.vehicle import load_vehicle
+
+    tel, ident = tmp_path / "t.parquet", tmp_path / "i.parquet"
+    ingest_run(JACKPOT, tel, MAPS / "jackpot.toml", load_vehicle(MAPS / "jackpot_vehicle.toml"), MAPS / "jackpot_vehicle.toml")
+    identify.run(tel, ident)
+    result, _ = reconstruct.reconstruct(tel, ident)
+    v = result.metadata["verdict"]
+    assert v["identified_closer"], v
+    assert v["altitude"]["ratio"] < 0.8, f"expected the identified altitude error well under the design Cd's, got ratio {v['altitude']['ratio']:.2f}"
+    apogee = result.metadata["events"]["telemetry"]["apogee_altitude"]
+    assert abs(apogee / 762.28 - 1) < 0.02

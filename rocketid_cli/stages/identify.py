@@ -38,8 +38,8 @@ SMOOTH_MAX_FLOATS = 50_000_000  # the smoother keeps K n² floats (400 MB); long
 
 
 def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,
-             progress=None, smooth=False) -> IdentifyResult:
-    """Identify the aerodynamic parameters from a telemetry file; return the table and metadata."""
+             progress=None, smooth=False) -> tuple[IdentifyResult, list]:
+    """Identify the aerodynamic parameters from a telemetry file; return (result, the vehicle files' input records)."""
     if model not in ("auto", "full", "lumped", "drag"):
         raise UsageError(f"--model: expected auto, full, lumped or drag, got {model!r}")
     frame, meta = read_table(telemetry_path, "telemetry")

@@ -83,8 +83,9 @@ def _events(t, series):
     return out
 
 
-def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params="final", mode="attitude") -> ReconstructResult:
-    """Integrate the two reconstructions and compare them with the telemetry."""
+def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params="final",
+                mode="attitude") -> tuple[ReconstructResult, list]:
+    """Integrate the two reconstructions and compare them with the telemetry; return (result, the vehicle files' input records)."""
     if params not in ("final", "running"):
         raise UsageError(f"--params: expected final or running, got {params!r}")
     if mode not in ("attitude", "full"):

@@ -63,6 +63,10 @@ def isa(altitude):
     top layer is extended (no small rocket gets there).
     """
     h = geopotential(altitude)
+    if h.size and _H_BASE[1] > h.max() and h.min() > -2000.0:  # all in the troposphere: the common case, fast
+        temperature = T0 + _LAPSE[0] * h
+        pressure = P0 * (temperature / T0) ** (-G0 / (R_AIR * _LAPSE[0]))
+        return temperature, pressure, pressure / (R_AIR * temperature), np.sqrt(GAMMA * R_AIR * temperature)
     layer = np.clip(np.searchsorted(_H_BASE, h, side="right") - 1, 0, len(_H_BASE) - 1)
     t_b = _T_BASE[layer]
     lapse = _LAPSE[layer]

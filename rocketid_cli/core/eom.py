@@ -72,7 +72,9 @@ def rhs(x, lift, drag, moment, thrust, mass, inertia, site_altitude=0.0):
     dv = (thrust * np.cos(alpha) - drag) / mass - g * sin_g
     dalpha = omega - (lift + thrust * np.sin(alpha)) / (mass * v) - (v / r - g / v) * cos_g
     domega = moment / inertia
-    return np.stack(np.broadcast_arrays(dh, dv, omega, dalpha, domega), axis=-1)
+    out = np.empty(np.broadcast_shapes(np.shape(dh), np.shape(dv), np.shape(dalpha), np.shape(domega)) + (5,))
+    out[..., H], out[..., V], out[..., PHI], out[..., ALPHA], out[..., OMEGA] = dh, dv, omega, dalpha, domega
+    return out
 
 
 def specific_force(alpha, lift, drag, thrust, mass):

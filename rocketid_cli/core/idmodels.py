@@ -73,10 +73,13 @@ class Layout:
 def _full_params(layout: Layout, X):
     """Return the (N, 7) or (N, 6) parameter array of the model, zeros for terms not carried."""
     names = PARAMETERS[layout.model]
+    n_dyn = len(DYNAMIC[layout.model])
+    if layout.params == names:  # every term carried: a view of the state
+        return X[:, n_dyn:n_dyn + len(names)]
     out = np.zeros((X.shape[0], len(names)))
     for j, name in enumerate(names):
         if name in layout.params:
-            out[:, j] = X[:, layout.n_dyn + layout.params.index(name)]
+            out[:, j] = X[:, n_dyn + layout.params.index(name)]
     return out
 
 

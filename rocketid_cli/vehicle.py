@@ -109,12 +109,6 @@ class _Section:
             self._fail(key, "a list of at least two [time, value] pairs with increasing times", v)
         return tuple(float(p[0]) for p in v), tuple(float(p[1]) for p in v)
 
-    def choice(self, key, options, default=_MISSING):
-        v = self._get(key, default)
-        if v not in options:
-            self._fail(key, "one of " + ", ".join(map(str, options)), v)
-        return v
-
     def sub(self, key) -> "_Section | None":
         self.allowed.append(key)
         v = self.data.get(key)

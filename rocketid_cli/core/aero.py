@@ -18,11 +18,16 @@ DRAG = ("cd0",)
 ALL_PARAMETERS = FULL + ("cl_alpha_star",)
 
 
+def damped_moment(cm, cm_q, pitch_rate, velocity, reference_length):
+    """Return C_m + C_m^q omega_z L_ref / V: a moment coefficient with its pitch damping."""
+    return cm + cm_q * pitch_rate * reference_length / velocity
+
+
 def full_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
     """Return (cl, cd, cm) of the full model for parameters ``p`` (..., 7)."""
     cl = p[..., 0] * alpha + p[..., 1] * elevator
     cd = p[..., 2] + p[..., 3] * alpha**2
-    cm = p[..., 4] * alpha + p[..., 5] * elevator + p[..., 6] * pitch_rate * reference_length / velocity
+    cm = damped_moment(p[..., 4] * alpha + p[..., 5] * elevator, p[..., 6], pitch_rate, velocity, reference_length)
     return cl, cd, cm
 
 
@@ -30,13 +35,8 @@ def lumped_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_leng
     """Return (cl, cd, cm) of the lumped model for parameters ``p`` (..., 6)."""
     cl = p[..., 0] * alpha
     cd = p[..., 1] + p[..., 2] * alpha**2
-    cm = p[..., 3] * alpha + p[..., 4] * elevator + p[..., 5] * pitch_rate * reference_length / velocity
+    cm = damped_moment(p[..., 3] * alpha + p[..., 4] * elevator, p[..., 5], pitch_rate, velocity, reference_length)
     return cl, cd, cm
-
-
-def drag_coefficient(p):
-    """Return cd of the zero-lift drag model for parameters ``p`` (..., 1)."""
-    return np.asarray(p)[..., 0]
 
 
 def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length):

@@ -40,11 +40,6 @@ def dynamic_pressure(altitude, velocity, site_altitude=0.0):
     return 0.5 * isa(np.asarray(altitude) + site_altitude)[2] * np.asarray(velocity) ** 2
 
 
-def mach_number(altitude, velocity, site_altitude=0.0):
-    """Return the Mach number for altitude above the site (m) and airspeed (m/s)."""
-    return np.asarray(velocity) / isa(np.asarray(altitude) + site_altitude)[3]
-
-
 def air_data(altitude, velocity, site_altitude=0.0):
     """Return (dynamic pressure Pa, Mach number) in one atmosphere evaluation."""
     _, _, rho, sound = isa(np.asarray(altitude) + site_altitude)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import aero as aero_model
 from . import eom
 from .earth import R_EARTH, gravity
 from .rk4 import rk4_step
@@ -134,7 +135,7 @@ def aero_state(setup: FlightSetup, s, aero):
     elevator = s[..., FINS] @ FIN_MIX
     coeffs = aero(mach, s[..., ALPHA], elevator)
     v = np.maximum(s[..., V], 1e-3)
-    cm = coeffs[..., 2] + coeffs[..., 3] * s[..., OMEGA] * setup.reference_length / v
+    cm = aero_model.damped_moment(coeffs[..., 2], coeffs[..., 3], s[..., OMEGA], v, setup.reference_length)
     return q, mach, elevator, coeffs[..., 0], coeffs[..., 1], cm
 
 

@@ -35,7 +35,7 @@ def _table_coeffs(vehicle):
 
     def coeffs(_t, mach, alpha, de, omega, v):
         c = table(np.array([mach]), np.array([alpha]), np.array([de]))[0]
-        return float(c[1]), float(c[0]), float(c[2] + c[3] * omega * vehicle.reference_length / v)
+        return float(c[1]), float(c[0]), float(aero.damped_moment(c[2], c[3], omega, v, vehicle.reference_length))
 
     return coeffs
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..core import aero
 from ..errors import UsageError, WorkFailed
 from ..tables import atomic_write, read_table
 from ..vehicle import vehicle_from_metadata
@@ -94,7 +95,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         c = vehicle.aero_table(series["mach"], alpha, de)
         omega = ident["pitch_rate"].to_numpy(dtype=float) if "pitch_rate" in ident.columns else np.zeros(ti.size)
         v = np.maximum(ident["velocity"].to_numpy(dtype=float), 1.0)
-        series["reference"] = {"cd": c[:, 0], "cl": c[:, 1], "cm": c[:, 2] + c[:, 3] * omega * vehicle.reference_length / v}
+        series["reference"] = {"cd": c[:, 0], "cl": c[:, 1], "cm": aero.damped_moment(c[:, 2], c[:, 3], omega, v, vehicle.reference_length)}
         series["reference_label"] = "table"
         series["param_reference"] = {p: v_["value"] for p, v_ in imeta["tuning"]["priors"].items()}
         series["param_reference_label"] = "prior from the table"

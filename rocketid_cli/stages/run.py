@@ -69,7 +69,8 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     tel, ident, recon = out / "telemetry.parquet", out / "identification.parquet", out / "reconstruction.parquet"
     step = lambda i, name: progress(i / len(STEPS), name) if progress else None  # noqa: E731
     step(0, "ingest")
-    if _is_telemetry(log):
+    is_telemetry = _is_telemetry(log)
+    if is_telemetry:
         tel = log
     else:
         from ..vehicle import load_vehicle
@@ -77,7 +78,7 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
         vehicle = load_vehicle(vehicle_path) if vehicle_path is not None else None
         ingest.run(log, tel, map_path, vehicle, vehicle_path)
     step(1, "identify")
-    identify.run(tel, ident, vehicle_path if _is_telemetry(log) else None)
+    identify.run(tel, ident, vehicle_path if is_telemetry else None)
     step(2, "reconstruct")
     reconstruct.run(tel, ident, recon)
     step(3, "report")

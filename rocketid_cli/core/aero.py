@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import kernel
+
 FULL = ("cl_alpha", "cl_delta_e", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
 LUMPED = ("cl_alpha_star", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
 DRAG = ("cd0",)
@@ -23,20 +25,31 @@ def damped_moment(cm, cm_q, pitch_rate, velocity, reference_length):
     return cm + cm_q * pitch_rate * reference_length / velocity
 
 
+damped_moment_point = kernel(damped_moment)
+
+
+def coefficients(cl_alpha, cl_delta_e, cd0, cd_alpha2, cm_alpha, cm_delta_e, cm_q, alpha, elevator, pitch_rate, velocity,
+                 reference_length):
+    """Return (cl, cd, cm) of eq. 4 (the full model; the lumped one is cl_delta_e = 0 with
+    cl_alpha = cl_alpha*). Inputs broadcast; compiled as :data:`coefficients_point`."""
+    cl = cl_alpha * alpha + cl_delta_e * elevator
+    cd = cd0 + cd_alpha2 * alpha**2
+    cm = damped_moment_point(cm_alpha * alpha + cm_delta_e * elevator, cm_q, pitch_rate, velocity, reference_length)
+    return cl, cd, cm
+
+
+coefficients_point = kernel(coefficients)
+
+
 def full_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
     """Return (cl, cd, cm) of the full model for parameters ``p`` (..., 7)."""
-    cl = p[..., 0] * alpha + p[..., 1] * elevator
-    cd = p[..., 2] + p[..., 3] * alpha**2
-    cm = damped_moment(p[..., 4] * alpha + p[..., 5] * elevator, p[..., 6], pitch_rate, velocity, reference_length)
-    return cl, cd, cm
+    return coefficients(*(p[..., j] for j in range(7)), alpha, elevator, pitch_rate, velocity, reference_length)
 
 
 def lumped_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
     """Return (cl, cd, cm) of the lumped model for parameters ``p`` (..., 6)."""
-    cl = p[..., 0] * alpha
-    cd = p[..., 1] + p[..., 2] * alpha**2
-    cm = damped_moment(p[..., 3] * alpha + p[..., 4] * elevator, p[..., 5], pitch_rate, velocity, reference_length)
-    return cl, cd, cm
+    return coefficients(p[..., 0], 0.0, *(p[..., j] for j in range(1, 6)), alpha, elevator, pitch_rate, velocity,
+                        reference_length)
 
 
 def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length):

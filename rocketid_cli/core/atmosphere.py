@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .jit import kernel
+
 G0 = 9.80665  # m/s², standard gravity
 R_AIR = 287.05287  # J/(kg K), specific gas constant of dry air (R*/M)
 GAMMA = 1.4  # ratio of specific heats
@@ -36,17 +38,16 @@ def _base_pressures() -> np.ndarray:
     p = [P0]
     for i in range(len(_H_BASE) - 1):
         dh = _H_BASE[i + 1] - _H_BASE[i]
-        p.append(_layer_pressure(p[-1], _T_BASE[i], _LAPSE[i], dh))
+        t_b, lapse = _T_BASE[i], _LAPSE[i]
+        if lapse == 0.0:
+            p.append(p[-1] * np.exp(-G0 * dh / (R_AIR * t_b)))
+        else:
+            p.append(p[-1] * ((t_b + lapse * dh) / t_b) ** (-G0 / (R_AIR * lapse)))
     return np.array(p)
 
 
-def _layer_pressure(p_b, t_b, lapse, dh):
-    if lapse == 0.0:
-        return p_b * np.exp(-G0 * dh / (R_AIR * t_b))
-    return p_b * ((t_b + lapse * dh) / t_b) ** (-G0 / (R_AIR * lapse))
-
-
 _P_BASE = _base_pressures()
+_N_LAYERS = len(_H_BASE)
 
 
 def geopotential(altitude):
@@ -55,33 +56,41 @@ def geopotential(altitude):
     return R0_GEOPOTENTIAL * z / (R0_GEOPOTENTIAL + z)
 
 
+@kernel
+def isa_point(altitude):
+    """Return (temperature K, pressure Pa, density kg/m³, speed of sound m/s) at one
+    geometric altitude above mean sea level (m): the layer formulas of the module docstring."""
+    h = R0_GEOPOTENTIAL * altitude / (R0_GEOPOTENTIAL + altitude)
+    layer = 0
+    while layer < _N_LAYERS - 1 and h >= _H_BASE[layer + 1]:
+        layer += 1
+    t_b, lapse, p_b = _T_BASE[layer], _LAPSE[layer], _P_BASE[layer]
+    dh = h - _H_BASE[layer]
+    temperature = t_b + lapse * dh
+    if lapse == 0.0:
+        pressure = p_b * np.exp(-G0 * dh / (R_AIR * t_b))
+    else:
+        pressure = p_b * (temperature / t_b) ** (-G0 / (R_AIR * lapse))
+    return temperature, pressure, pressure / (R_AIR * temperature), np.sqrt(GAMMA * R_AIR * temperature)
+
+
+@kernel
+def _isa_fill(z, out):
+    for i in range(z.size):
+        out[0, i], out[1, i], out[2, i], out[3, i] = isa_point(z[i])
+
+
 def isa(altitude):
     """Return (temperature K, pressure Pa, density kg/m³, speed of sound m/s).
 
-    ``altitude`` is geometric altitude above mean sea level in metres, any shape.
-    Below sea level the troposphere is extended; above 47 km geopotential the
-    top layer is extended (no small rocket gets there).
+    ``altitude`` is geometric altitude above mean sea level in metres, any shape; the
+    outputs have its shape. Below sea level the troposphere is extended; above 47 km
+    geopotential the 32-47 km layer is extended (no small rocket gets there).
     """
-    h = geopotential(altitude)
-    if h.size and _H_BASE[1] > h.max() and h.min() > -2000.0:  # all in the troposphere: the common case, fast
-        temperature = T0 + _LAPSE[0] * h
-        pressure = P0 * (temperature / T0) ** (-G0 / (R_AIR * _LAPSE[0]))
-        return temperature, pressure, pressure / (R_AIR * temperature), np.sqrt(GAMMA * R_AIR * temperature)
-    layer = np.clip(np.searchsorted(_H_BASE, h, side="right") - 1, 0, len(_H_BASE) - 1)
-    t_b = _T_BASE[layer]
-    lapse = _LAPSE[layer]
-    p_b = _P_BASE[layer]
-    dh = h - _H_BASE[layer]
-    temperature = t_b + lapse * dh
-    isothermal = lapse == 0.0
-    safe_lapse = np.where(isothermal, 1.0, lapse)
-    with np.errstate(over="ignore", invalid="ignore"):
-        p_grad = p_b * (temperature / t_b) ** (-G0 / (R_AIR * safe_lapse))
-    p_iso = p_b * np.exp(-G0 * dh / (R_AIR * t_b))
-    pressure = np.where(isothermal, p_iso, p_grad)
-    density = pressure / (R_AIR * temperature)
-    sound = np.sqrt(GAMMA * R_AIR * temperature)
-    return temperature, pressure, density, sound
+    z = np.asarray(altitude, dtype=float)
+    out = np.empty((4, z.size))
+    _isa_fill(np.ascontiguousarray(z).reshape(-1), out)
+    return tuple(out[i].reshape(z.shape) for i in range(4))
 
 
 def density(altitude):

@@ -10,11 +10,18 @@ from __future__ import annotations
 import numpy as np
 
 from .atmosphere import G0
+from .jit import kernel
 
 R_EARTH = 6371000.0  # m, mean radius of the Earth (the paper's a_e)
 
 
+def _gravity(altitude):
+    return G0 * (R_EARTH / (R_EARTH + altitude)) ** 2
+
+
+gravity_point = kernel(_gravity)  # compiled, for one altitude inside the kernels
+
+
 def gravity(altitude):
-    """Return gravitational acceleration (m/s²) at geometric altitude above sea level (m)."""
-    h = np.asarray(altitude, dtype=float)
-    return G0 * (R_EARTH / (R_EARTH + h)) ** 2
+    """Return gravitational acceleration (m/s²) at geometric altitude above sea level (m), any shape."""
+    return _gravity(np.asarray(altitude, dtype=float))

@@ -29,7 +29,8 @@ from __future__ import annotations
 import numpy as np
 
 from .atmosphere import isa
-from .earth import R_EARTH, gravity
+from .earth import R_EARTH, gravity_point
+from .jit import kernel
 
 H, V, PHI, ALPHA, OMEGA = range(5)
 STATE_NAMES = ("altitude", "velocity", "pitch", "alpha", "pitch_rate")
@@ -53,23 +54,46 @@ def loads(q, cl, cd, cm, reference_area, reference_length):
     return qs * cl, qs * cd, qs * reference_length * cm
 
 
-def rhs(x, lift, drag, moment, thrust, mass, inertia, site_altitude=0.0):
-    """Return dx/dt, shape like ``x`` (..., 5), for the given loads (module docstring)."""
-    h = x[..., H]
-    v = x[..., V]
-    alpha = x[..., ALPHA]
-    omega = x[..., OMEGA]
-    gamma = x[..., PHI] - alpha
-    g = gravity(h + site_altitude)
+def derivatives(h, v, phi, alpha, omega, lift, drag, moment, thrust, mass, inertia, site_altitude):
+    """Return (dh, dV, dphi, dalpha, domega)/dt (module docstring); inputs broadcast.
+
+    Compiled as :data:`derivatives_point` for the simulator's and the filter's kernels.
+    """
+    gamma = phi - alpha
+    g = gravity_point(h + site_altitude)
     r = R_EARTH + site_altitude + h
     sin_g, cos_g = np.sin(gamma), np.cos(gamma)
     dh = v * sin_g
     dv = (thrust * np.cos(alpha) - drag) / mass - g * sin_g
     dalpha = omega - (lift + thrust * np.sin(alpha)) / (mass * v) - (v / r - g / v) * cos_g
     domega = moment / inertia
-    out = np.empty(np.broadcast_shapes(np.shape(dh), np.shape(dv), np.shape(dalpha), np.shape(domega)) + (5,))
-    out[..., H], out[..., V], out[..., PHI], out[..., ALPHA], out[..., OMEGA] = dh, dv, omega, dalpha, domega
-    return out
+    return dh, dv, omega, dalpha, domega
+
+
+derivatives_point = kernel(derivatives)
+
+
+def point_mass(h, v, gamma, lift, drag, mass, site_altitude):
+    """Return (dh, dV, dgamma)/dt of a point mass with lift and drag and no thrust:
+
+        dh/dt = V sin(gamma),  dV/dt = -D/m - g sin(gamma),  dgamma/dt = L/(m V) - (g/V - V/r) cos(gamma)
+
+    (the drag model's equations with L = 0, and reconstruct's attitude mode). Compiled as
+    :data:`point_mass_point`.
+    """
+    g = gravity_point(h + site_altitude)
+    r = R_EARTH + site_altitude + h
+    return v * np.sin(gamma), -drag / mass - g * np.sin(gamma), lift / (mass * v) - (g / v - v / r) * np.cos(gamma)
+
+
+point_mass_point = kernel(point_mass)
+
+
+def rhs(x, lift, drag, moment, thrust, mass, inertia, site_altitude=0.0):
+    """Return dx/dt, shape like ``x`` (..., 5), for the given loads (module docstring)."""
+    d = derivatives(x[..., H], x[..., V], x[..., PHI], x[..., ALPHA], x[..., OMEGA], lift, drag, moment, thrust, mass,
+                    inertia, site_altitude)
+    return np.stack(np.broadcast_arrays(*d), axis=-1)
 
 
 def specific_force(alpha, lift, drag, thrust, mass):
@@ -78,3 +102,6 @@ def specific_force(alpha, lift, drag, thrust, mass):
     ax = (thrust + lift * sin_a - drag * cos_a) / mass
     ay = (lift * cos_a + drag * sin_a) / mass
     return ax, ay
+
+
+specific_force_point = kernel(specific_force)

@@ -19,9 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import aero, eom
-from .atmosphere import isa
-from .earth import R_EARTH, gravity
-from .rk4 import rk4_step
+from .atmosphere import isa_point
+from .jit import kernel
 
 DYNAMIC = {
     "full": ("altitude", "velocity", "pitch", "alpha", "pitch_rate"),
@@ -70,91 +69,169 @@ class Layout:
         return len(self.dynamic)
 
 
-def _full_params(layout: Layout, X):
-    """Return the (N, 7) or (N, 6) parameter array of the model, zeros for terms not carried."""
-    names = PARAMETERS[layout.model]
-    n_dyn = len(DYNAMIC[layout.model])
-    if layout.params == names:  # every term carried: a view of the state
-        return X[:, n_dyn:n_dyn + len(names)]
-    out = np.zeros((X.shape[0], len(names)))
-    for j, name in enumerate(names):
-        if name in layout.params:
-            out[:, j] = X[:, n_dyn + layout.params.index(name)]
+# Where each parameter sits among the seven terms of eq. 4 (aero.coefficients): the lumped
+# model's cl_alpha* takes cl_alpha's place with no cl_delta_e term.
+COEFFICIENT_SLOT = {"cl_alpha": 0, "cl_alpha_star": 0, "cl_delta_e": 1, "cd0": 2, "cd_alpha2": 3, "cm_alpha": 4,
+                    "cm_delta_e": 5, "cm_q": 6}
+ACCEL_X, ACCEL_Y = -1, -2  # measure_points' codes for the channels computed from the loads
+
+
+def _slots(layout: Layout) -> np.ndarray:
+    """Return the state index of each of eq. 4's seven terms, -1 for a term not carried (zero)."""
+    slots = np.full(7, -1, dtype=np.int64)
+    for j, name in enumerate(layout.params):
+        slots[COEFFICIENT_SLOT[name]] = layout.n_dyn + j
+    return slots
+
+
+def _channel_indices(layout: Layout, channels) -> tuple:
+    """Return (what each channel reads: a state index or ACCEL_X/ACCEL_Y, its bias state or -1)."""
+    state, bias = [], []
+    for ch in channels:
+        if ch == "accel_x":
+            state.append(ACCEL_X)
+        elif ch == "accel_y":
+            state.append(ACCEL_Y)
+        elif ch in ("altitude", "velocity"):
+            state.append(0 if ch == "altitude" else 1)
+        elif ch in ("pitch", "alpha", "pitch_rate"):
+            state.append(layout.index(ch))
+        else:
+            raise ValueError(f"no measurement model for channel {ch!r}")
+        bias.append(layout.index(f"bias_{ch}") if ch in layout.biases else -1)
+    return np.array(state, dtype=np.int64), np.array(bias, dtype=np.int64)
+
+
+def _args(layout: Layout, airframe: Airframe) -> tuple:
+    return (layout.n_dyn, _slots(layout), layout.model == "drag", float(airframe.reference_area),
+            float(airframe.reference_length), float(airframe.inertia), float(airframe.site_altitude))
+
+
+# --- the compiled model: one sigma point at a time, every point in one call -------------------
+
+@kernel
+def _term(row, slots, j):
+    i = slots[j]
+    return row[i] if i >= 0 else 0.0
+
+
+@kernel
+def _loads(row, slots, drag_model, h, v, alpha, omega, elevator, area, length, site):
+    """Return (lift, drag, moment) at altitude h, airspeed v (the coefficients see it held at MIN_SPEED)."""
+    _, _, rho, _ = isa_point(h + site)
+    qs = 0.5 * rho * v**2 * area
+    if drag_model:
+        return 0.0, qs * row[slots[2]], 0.0
+    cl, cd, cm = aero.coefficients_point(_term(row, slots, 0), _term(row, slots, 1), _term(row, slots, 2),
+                                         _term(row, slots, 3), _term(row, slots, 4), _term(row, slots, 5),
+                                         _term(row, slots, 6), alpha, elevator, omega, max(v, MIN_SPEED), length)
+    return qs * cl, qs * cd, qs * length * cm
+
+
+@kernel
+def _rates(d, row, out, elevator, mass, slots, drag_model, area, length, inertia, site):
+    """Fill ``out`` with d/dt of the dynamic states ``d`` (the parameters come from ``row``)."""
+    v = max(d[1], MIN_SPEED)
+    if drag_model:
+        _, drag, _ = _loads(row, slots, True, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
+        out[0], out[1], out[2] = eom.point_mass_point(d[0], v, d[2], 0.0, drag, mass, site)
+    else:
+        lift, drag, moment = _loads(row, slots, False, d[0], d[1], d[3], d[4], elevator, area, length, site)
+        out[0], out[1], out[2], out[3], out[4] = eom.derivatives_point(d[0], v, d[2], d[3], d[4], lift, drag, moment,
+                                                                        0.0, mass, inertia, site)
+
+
+@kernel
+def derivatives_points(X, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
+    out = np.empty((X.shape[0], n_dyn))
+    for i in range(X.shape[0]):
+        _rates(X[i, :n_dyn], X[i], out[i], elevator, mass, slots, drag_model, area, length, inertia, site)
     return out
 
 
+@kernel
+def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
+    """Integrate every row of ``X`` over ``dt`` by RK4 in ``n_sub`` substeps (the same
+    stages as core.rk4); parameters and biases are held."""
+    out = X.copy()
+    h = dt / n_sub
+    d = np.empty(n_dyn)
+    y = np.empty(n_dyn)
+    k1, k2, k3, k4 = np.empty(n_dyn), np.empty(n_dyn), np.empty(n_dyn), np.empty(n_dyn)
+    for i in range(X.shape[0]):
+        row = X[i]
+        d[:] = row[:n_dyn]
+        for _ in range(n_sub):
+            _rates(d, row, k1, elevator, mass, slots, drag_model, area, length, inertia, site)
+            for j in range(n_dyn):
+                y[j] = d[j] + (0.5 * h) * k1[j]
+            _rates(y, row, k2, elevator, mass, slots, drag_model, area, length, inertia, site)
+            for j in range(n_dyn):
+                y[j] = d[j] + (0.5 * h) * k2[j]
+            _rates(y, row, k3, elevator, mass, slots, drag_model, area, length, inertia, site)
+            for j in range(n_dyn):
+                y[j] = d[j] + h * k3[j]
+            _rates(y, row, k4, elevator, mass, slots, drag_model, area, length, inertia, site)
+            for j in range(n_dyn):
+                d[j] = d[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        out[i, :n_dyn] = d
+    return out
+
+
+@kernel
+def measure_points(X, state_index, bias_index, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
+    """Return the predicted readings (N, m): a state, or the specific force (ACCEL_X, ACCEL_Y), plus its bias."""
+    n_points, m = X.shape[0], state_index.size
+    out = np.empty((n_points, m))
+    need_loads = False
+    for c in range(m):
+        need_loads = need_loads or state_index[c] < 0
+    for i in range(n_points):
+        row = X[i]
+        ax = ay = 0.0
+        if need_loads:
+            alpha = 0.0 if drag_model else row[3]
+            omega = 0.0 if drag_model else row[4]
+            lift, drag, _ = _loads(row, slots, drag_model, row[0], row[1], alpha, omega, elevator, area, length, site)
+            ax, ay = eom.specific_force_point(alpha, lift, drag, 0.0, mass)
+        for c in range(m):
+            s = state_index[c]
+            value = ax if s == ACCEL_X else (ay if s == ACCEL_Y else row[s])
+            if bias_index[c] >= 0:
+                value += row[bias_index[c]]
+            out[i, c] = value
+    return out
+
+
+# --- the array API ----------------------------------------------------------------------------
+
 def coefficients(layout: Layout, X, elevator, airframe: Airframe):
-    """Return (cl, cd, cm) of the model at sigma points ``X`` with elevator ``elevator`` (rad)."""
+    """Return (cl, cd, cm) of the model at states ``X`` (N, n) with elevator ``elevator`` (rad)."""
     if layout.model == "drag":
         cd = X[:, layout.n_dyn]
         zero = np.zeros_like(cd)
         return zero, cd, zero
-    p = _full_params(layout, X)
+    terms = [X[:, i] if i >= 0 else 0.0 for i in _slots(layout)]
     v = np.maximum(X[:, 1], MIN_SPEED)
-    fn = aero.full_coefficients if layout.model == "full" else aero.lumped_coefficients
-    return fn(p, X[:, 3], elevator, X[:, 4], v, airframe.reference_length)
-
-
-def _loads(layout, X, elevator, airframe):
-    _, _, rho, _ = isa(X[:, 0] + airframe.site_altitude)
-    q = 0.5 * rho * X[:, 1] ** 2
-    cl, cd, cm = coefficients(layout, X, elevator, airframe)
-    return eom.loads(q, cl, cd, cm, airframe.reference_area, airframe.reference_length)
+    return aero.coefficients(*terms, X[:, 3], elevator, X[:, 4], v, airframe.reference_length)
 
 
 def derivatives(layout: Layout, X, elevator, mass, airframe: Airframe):
-    """Return d/dt of the dynamic states, shape (N, n_dyn)."""
-    lift, drag, moment = _loads(layout, X, elevator, airframe)
-    if layout.model == "drag":
-        h, v, gamma = X[:, 0], np.maximum(X[:, 1], MIN_SPEED), X[:, 2]
-        g = gravity(h + airframe.site_altitude)
-        r = R_EARTH + airframe.site_altitude + h
-        return np.stack([v * np.sin(gamma), -drag / mass - g * np.sin(gamma), -(g / v - v / r) * np.cos(gamma)], axis=1)
-    x = X[:, :5].copy()
-    x[:, 1] = np.maximum(x[:, 1], MIN_SPEED)
-    return eom.rhs(x, lift, drag, moment, 0.0, mass, airframe.inertia, airframe.site_altitude)
+    """Return d/dt of the dynamic states at states ``X`` (N, n), shape (N, n_dyn)."""
+    return derivatives_points(np.ascontiguousarray(X, dtype=float), float(elevator), float(mass), *_args(layout, airframe))
 
 
 def propagate(layout: Layout, X, dt, n_sub, elevator, mass, airframe: Airframe):
     """Integrate every sigma point over ``dt`` with ``n_sub`` RK4 substeps; parameters and biases are held."""
-    h = dt / n_sub
-    out = X.copy()
-    dyn = X[:, : layout.n_dyn]
-
-    def f(_t, d):
-        full = np.concatenate([d, X[:, layout.n_dyn:]], axis=1)
-        return derivatives(layout, full, elevator, mass, airframe)
-
-    for _ in range(n_sub):
-        dyn = rk4_step(f, 0.0, dyn, h)
-    out[:, : layout.n_dyn] = dyn
-    return out
+    return propagate_points(np.ascontiguousarray(X, dtype=float), float(dt), int(n_sub), float(elevator), float(mass),
+                            *_args(layout, airframe))
 
 
 def measure(layout: Layout, X, channels, elevator, mass, airframe: Airframe):
     """Return the predicted readings of ``channels`` at sigma points ``X``, shape (N, len(channels))."""
-    cols = []
-    loads = None
-    for ch in channels:
-        if ch in ("accel_x", "accel_y"):
-            if loads is None:
-                loads = _loads(layout, X, elevator, airframe)
-            lift, drag, _ = loads
-            alpha = X[:, 3] if layout.model != "drag" else 0.0
-            ax, ay = eom.specific_force(alpha, lift, drag, 0.0, mass)
-            value = ax if ch == "accel_x" else ay
-        elif ch == "altitude":
-            value = X[:, 0]
-        elif ch == "velocity":
-            value = X[:, 1]
-        elif ch in ("pitch", "alpha", "pitch_rate"):
-            value = X[:, layout.index(ch)]
-        else:
-            raise ValueError(f"no measurement model for channel {ch!r}")
-        if ch in layout.biases:
-            value = value + X[:, layout.index(f"bias_{ch}")]
-        cols.append(np.broadcast_to(value, (X.shape[0],)))
-    return np.stack(cols, axis=1)
+    state_index, bias_index = _channel_indices(layout, channels)
+    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, float(elevator), float(mass),
+                          *_args(layout, airframe))
 
 
 def flight_path(layout: Layout, X):

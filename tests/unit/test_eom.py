@@ -26,7 +26,7 @@ def _analytic(t, v0, gamma0):
 def test_no_drag_no_thrust_matches_the_flat_earth_ballistic_solution(monkeypatch):
     # With constant g and an infinite Earth radius the equations are the textbook ballistic
     # arc; RK4 at 10 ms should match it to well under a millimetre.
-    monkeypatch.setattr(eom, "gravity", lambda h: np.full(np.shape(h), G))
+    monkeypatch.setattr(eom, "gravity_point", lambda h: np.full(np.shape(h), G))  # the plain (uncompiled) path
     monkeypatch.setattr(eom, "R_EARTH", 1e15)
     f, x0, v0, gamma0 = _ballistic()
     for t_end in (5.0, 10.0, 20.0):

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import idmodels, ukf
+from .jit import kernel
 
 
 @dataclass
@@ -48,6 +49,11 @@ class FilterResult:
     P_history: np.ndarray | None = None  # (K, n, n) posterior covariances, kept for the smoother
 
 
+# Why a compiled run stopped early.
+_OK, _BROKE_DOWN, _NON_FINITE, _DIVERGED = 0, 1, 2, 3
+_MAX_REPAIRS = 10000  # repairs recorded in full; more are counted
+
+
 def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None,
         keep_covariance=False):
     """Filter the readings ``Z`` (K, m; NaN = missing) taken at times ``t`` (K,).
@@ -55,6 +61,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     ``elevator`` and ``mass`` are (K,) and held over each interval; ``Q_rate`` (n, n) is the
     process noise per second (Q = Q_rate dt); ``R_diag`` (m,) the measurement variances.
     ``keep_covariance`` stores every posterior P for the smoother (K n² floats).
+
+    The loop is compiled (:func:`_run_steps`) and called in chunks of ``CHUNK`` steps so
+    that ``progress(fraction, text)`` can report between them.
     """
     K, m = Z.shape
     n = layout.n
@@ -64,86 +73,183 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     innov = np.full((K, m), np.nan)
     innov_std = np.full((K, m), np.nan)
     nis = np.full(K, np.nan)
-    used = np.zeros(K, dtype=int)
-    rejected = {c: 0 for c in channels}
-    rejected_since = [None] * m
-    repairs: list = []
-    x, P = x0.astype(float).copy(), P0.astype(float).copy()
-    window = []
-    high_since = None
-    result = FilterResult(t, xs, stds, P, innov, innov_std, nis, used, rejected, repairs)
-    if keep_covariance:
-        result.P_history = np.empty((K, n, n))
-    for k in range(K):
-        where = f" at t = {t[k]:.3f} s"
-        if k > 0:
-            dt = t[k] - t[k - 1]
-            n_sub = max(1, int(np.ceil(dt / settings.max_substep - 1e-9)))
-            fx = lambda X, dt=dt, n_sub=n_sub, de=elevator[k - 1], ms=mass[k - 1]: idmodels.propagate(  # noqa: E731
-                layout, X, dt, n_sub, de, ms, airframe)
-            try:
-                x, P = ukf.predict(x, P, fx, Q_rate * dt, w, repairs, where)
-            except np.linalg.LinAlgError as exc:
-                result.diverged_at, result.diverged_why = float(t[k]), f"covariance broke down ({exc})"
-                break
-        avail = np.flatnonzero(np.isfinite(Z[k]))
-        if avail.size:
-            gating = t[k] - t[0] >= settings.gate_after
-            exempt = [j for j in avail if rejected_since[j] is not None and t[k] - rejected_since[j] >= settings.gate_release]
-            x, P, y, S, sel = _gated_update(layout, airframe, x, P, Z[k], avail, channels, elevator[k], mass[k], R_diag, w,
-                                            repairs, where, gating * settings.gate, exempt)
-            for j in avail:
-                if j in sel:
-                    rejected_since[j] = None
-                else:
-                    rejected[channels[j]] += 1
-                    rejected_since[j] = t[k] if rejected_since[j] is None else rejected_since[j]
-            if sel.size:
-                innov[k, sel] = y
-                innov_std[k, sel] = np.sqrt(np.diag(S))
-                nis[k] = float(y @ np.linalg.solve(S, y)) / sel.size
-                used[k] = sel.size
-        xs[k] = x
-        stds[k] = np.sqrt(np.maximum(np.diag(P), 0.0))
-        if keep_covariance:
-            result.P_history[k] = P
-        if not np.isfinite(x).all() or not np.isfinite(P).all():
-            result.diverged_at, result.diverged_why = float(t[k]), "the state became non-finite"
+    used = np.zeros(K, dtype=np.int64)
+    rejected_count = np.zeros(m, dtype=np.int64)
+    P_history = np.empty((K if keep_covariance else 0, n, n))
+    repair_log = np.zeros((_MAX_REPAIRS, 3))  # (step, kind, amount)
+    # carried between chunks: x, P, and [repairs made, window start, high_since, step reached]
+    x, P = np.array(x0, dtype=float), np.array(P0, dtype=float)
+    carry = np.array([0.0, 0.0, np.nan, 0.0])
+    rejected_since = np.full(m, np.nan)
+    state_index, bias_index = idmodels._channel_indices(layout, channels)
+    model = idmodels._args(layout, airframe)
+    limits = np.array([settings.max_substep, settings.gate, settings.gate_after, settings.gate_release,
+                       settings.divergence_nis, settings.divergence_time])
+    t = np.ascontiguousarray(t, dtype=float)
+    status, value, why = _OK, 0.0, ""
+    for k0 in range(0, K, CHUNK):
+        try:
+            status, value = _run_steps(
+                k0, min(K, k0 + CHUNK), t, np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(elevator, dtype=float),
+                np.ascontiguousarray(mass, dtype=float), x, P, np.ascontiguousarray(Q_rate, dtype=float),
+                np.ascontiguousarray(R_diag, dtype=float), w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index, *model,
+                xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry)
+        except np.linalg.LinAlgError as exc:  # the innovation covariance became singular
+            status, why = _BROKE_DOWN, str(exc)
+        if status != _OK:
             break
-        window.append((t[k], nis[k]))
-        while window and window[0][0] < t[k] - 2.0:
-            window.pop(0)
-        mean_nis = np.nanmean([v for _, v in window]) if any(np.isfinite(v) for _, v in window) else 0.0
-        if mean_nis > settings.divergence_nis:
-            high_since = t[k] if high_since is None else high_since
-            if t[k] - high_since >= settings.divergence_time:
-                result.diverged_at = float(high_since)
-                result.diverged_why = f"the innovations stayed {mean_nis:.0f} times their expected size for {settings.divergence_time:g} s"
-                break
-        else:
-            high_since = None
-        if progress is not None and k % 200 == 0:
-            progress(k / K, f"t = {t[k]:.1f} s")
-    result.P_final = P
+        if progress is not None:
+            k = min(K, k0 + CHUNK) - 1
+            progress((k + 1) / K, f"t = {t[k]:.1f} s")
+    n_repairs = int(carry[0])
+    repairs = [ukf.repair_message(int(kind), amount) + f" at t = {t[int(step)]:.3f} s"
+               for step, kind, amount in repair_log[:min(n_repairs, _MAX_REPAIRS)]]
+    if n_repairs > _MAX_REPAIRS:
+        repairs.append(f"... and {n_repairs - _MAX_REPAIRS} more repairs")
+    result = FilterResult(t, xs, stds, P, innov, innov_std, nis, used,
+                          {c: int(rejected_count[j]) for j, c in enumerate(channels)}, repairs,
+                          P_history=P_history if keep_covariance else None)
+    k_stop = int(carry[3])
+    if status == _BROKE_DOWN:
+        result.diverged_at = float(t[k_stop])
+        why = why or f"covariance has non-finite entries at t = {t[k_stop]:.3f} s"
+        result.diverged_why = f"covariance broke down ({why})"
+    elif status == _NON_FINITE:
+        result.diverged_at, result.diverged_why = float(t[k_stop]), "the state became non-finite"
+    elif status == _DIVERGED:
+        result.diverged_at = float(carry[2])
+        result.diverged_why = (f"the innovations stayed {value:.0f} times their expected size for "
+                               f"{settings.divergence_time:g} s")
     return result
 
 
-def _gated_update(layout, airframe, x, P, z, avail, channels, elevator, mass, R_diag, w, repairs, where, gate, exempt=()):
-    """Update with the available channels, rejecting those whose innovation exceeds the gate
-    (except the ``exempt`` ones)."""
-    sel = avail
-    while True:
-        names = [channels[j] for j in sel]
-        hx = lambda X, names=names: idmodels.measure(layout, X, names, elevator, mass, airframe)  # noqa: E731
-        u = ukf.update(x, P, z[sel], hx, np.diag(R_diag[sel]), w, repairs, where)
-        if not gate:
-            return u.x, u.P, u.innovation, u.S, sel
-        ratio = np.where(np.isin(sel, exempt), 0.0, np.abs(u.innovation) / np.sqrt(np.diag(u.S)))
-        if (ratio > gate).sum() != 1:
-            # None out of the gate, or several at once: several sensors jumping together is the
-            # vehicle manoeuvring beyond the model (a guidance switch), not a spike. Take them all.
-            return u.x, u.P, u.innovation, u.S, sel
-        sel = sel[ratio <= gate]  # one channel alone out of the gate: a spike or a dropout's edge
-        if sel.size == 0:
-            return x, P, np.zeros(0), np.zeros((0, 0)), sel
+CHUNK = 200  # steps per compiled call between progress reports
 
+
+@kernel
+def _record_repair(repair_log, carry, step, kind, amount):
+    if kind != ukf.REPAIR_NONE:
+        i = int(carry[0])
+        if i < repair_log.shape[0]:
+            repair_log[i, 0], repair_log[i, 1], repair_log[i, 2] = step, kind, amount
+        carry[0] += 1
+
+
+@kernel
+def _run_steps(k0, k1, t, Z, elevator, mass, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
+               n_dyn, slots, drag_model, area, length, inertia, site,
+               xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry):
+    """Run steps k0..k1-1 of the filter (see :func:`run`); ``x``, ``P``, ``carry`` and the
+    outputs are updated in place. Return (status, value): _OK, or why it stopped (the step
+    in carry[3]; for _DIVERGED the mean NIS, with its start in carry[2])."""
+    max_substep, gate, gate_after, gate_release, divergence_nis, divergence_time = (
+        limits[0], limits[1], limits[2], limits[3], limits[4], limits[5])
+    m = Z.shape[1]
+    keep = P_history.shape[0] > 0
+    for k in range(k0, k1):
+        carry[3] = k
+        if k > 0:
+            dt = t[k] - t[k - 1]
+            n_sub = max(1, int(np.ceil(dt / max_substep - 1e-9)))
+            L, kind, amount = ukf.cholesky_repair_k(c * P)
+            _record_repair(repair_log, carry, k, kind, amount)
+            if kind == ukf.REPAIR_FAILED:
+                return _BROKE_DOWN, 1.0
+            sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, elevator[k - 1], mass[k - 1], n_dyn,
+                                            slots, drag_model, area, length, inertia, site)
+            xp, Pp = ukf.unscented_transform_k(sig, wm, wc, Q_rate * dt)
+            x[:] = xp
+            P[:, :] = Pp
+        # the channels read at this step, and those out of the gate long enough to be taken again
+        sel = np.empty(m, dtype=np.int64)
+        n_sel = 0
+        for j in range(m):
+            if np.isfinite(Z[k, j]):
+                sel[n_sel] = j
+                n_sel += 1
+        n_avail = n_sel
+        avail = sel[:n_avail].copy()
+        gating = gate if t[k] - t[0] >= gate_after else 0.0
+        done = n_sel == 0
+        while not done:
+            idx = sel[:n_sel].copy()
+            L, kind, amount = ukf.cholesky_repair_k(c * P)
+            _record_repair(repair_log, carry, k, kind, amount)
+            if kind == ukf.REPAIR_FAILED:
+                return _BROKE_DOWN, 1.0
+            sigmas = ukf.sigma_points_k(x, L)
+            zs = idmodels.measure_points(sigmas, state_index[idx], bias_index[idx], elevator[k], mass[k], n_dyn, slots,
+                                         drag_model, area, length, inertia, site)
+            z = np.empty(n_sel)
+            R = np.zeros((n_sel, n_sel))
+            for a in range(n_sel):
+                z[a] = Z[k, idx[a]]
+                R[a, a] = R_diag[idx[a]]
+            xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, wm, wc)
+            n_out = 0
+            if gating > 0.0:
+                for a in range(n_sel):
+                    since = rejected_since[idx[a]]
+                    exempt = np.isfinite(since) and t[k] - since >= gate_release
+                    if not exempt and abs(y[a]) / np.sqrt(S[a, a]) > gating:
+                        n_out += 1
+            if n_out != 1:
+                # None out of the gate, or several at once: several sensors jumping together is the
+                # vehicle manoeuvring beyond the model (a guidance switch), not a spike. Take them all.
+                x[:] = xu
+                P[:, :] = Pu
+                for a in range(n_sel):
+                    innov[k, idx[a]] = y[a]
+                    innov_std[k, idx[a]] = np.sqrt(S[a, a])
+                nis[k] = q / n_sel
+                used[k] = n_sel
+                done = True
+            else:  # one channel alone out of the gate: a spike or a dropout's edge; update without it
+                keep_n = 0
+                for a in range(n_sel):
+                    since = rejected_since[idx[a]]
+                    exempt = np.isfinite(since) and t[k] - since >= gate_release
+                    if exempt or abs(y[a]) / np.sqrt(S[a, a]) <= gating:
+                        sel[keep_n] = idx[a]
+                        keep_n += 1
+                n_sel = keep_n
+                done = n_sel == 0
+        for a in range(n_avail):
+            j = avail[a]
+            taken = False
+            for b in range(n_sel):
+                taken = taken or sel[b] == j
+            if taken:
+                rejected_since[j] = np.nan
+            else:
+                rejected_count[j] += 1
+                if not np.isfinite(rejected_since[j]):
+                    rejected_since[j] = t[k]
+        finite = True
+        for i in range(x.size):
+            xs[k, i] = x[i]
+            stds[k, i] = np.sqrt(max(P[i, i], 0.0))
+            finite = finite and np.isfinite(x[i])
+        if keep:
+            P_history[k] = P
+        if not finite or not np.isfinite(P).all():
+            return _NON_FINITE, 0.0
+        # divergence: the mean NIS over the last 2 s, held above its limit for divergence_time
+        w0 = int(carry[1])
+        while t[w0] < t[k] - 2.0:
+            w0 += 1
+        carry[1] = w0
+        total, count = 0.0, 0
+        for i in range(w0, k + 1):
+            if np.isfinite(nis[i]):
+                total += nis[i]
+                count += 1
+        mean_nis = total / count if count else 0.0
+        if mean_nis > divergence_nis:
+            if not np.isfinite(carry[2]):
+                carry[2] = t[k]
+            if t[k] - carry[2] >= divergence_time:
+                return _DIVERGED, mean_nis
+        else:
+            carry[2] = np.nan
+    return _OK, 0.0

@@ -11,6 +11,10 @@ through ``fx`` in one call on an ``(2n+1, n)`` array; the measurement update sol
 covariance rather than inverting it. Between the two, the sigma points are redrawn from
 the predicted (x̄, P̄), so that the update sees the process noise Q (filterpy 1.4.5 and
 later do the same); on a linear model this is exactly the linear Kalman filter.
+
+The algebra is written once, as compiled kernels (``*_k``): the identification filter's
+compiled loop (:mod:`.filter`) calls them directly, and the functions below wrap them for
+any Python ``fx`` and ``hx`` (the smoother, the tests).
 """
 
 from __future__ import annotations
@@ -18,6 +22,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from .jit import kernel
+
+# Kinds of covariance repair reported by cholesky_repair_k.
+REPAIR_NONE, REPAIR_JITTER, REPAIR_CLIP, REPAIR_FAILED = 0, 1, 2, -1
 
 
 @dataclass(frozen=True)
@@ -46,59 +55,159 @@ def symmetrise(P):
     return 0.5 * (P + P.T)
 
 
-def cholesky_repaired(P, repairs: list | None = None, where: str = ""):
-    """Return the lower Cholesky factor of P, repairing P if it is not positive definite.
+# --- compiled kernels ---------------------------------------------------------------------------
 
-    Repairs, in order: symmetrise; add jitter growing from 1e-12 x trace; clip negative
-    eigenvalues. Each repair is appended to ``repairs`` (with ``where``). Raises
-    ``np.linalg.LinAlgError`` if P has a non-finite entry.
+@kernel
+def cholesky_k(A, L):
+    """Fill ``L`` with the lower Cholesky factor of ``A`` (its lower triangle is read);
+    return False, leaving ``L`` partly filled, if ``A`` is not positive definite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:  # also catches nan
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@kernel
+def cholesky_repair_k(P):
+    """Return (L, kind, amount): the lower Cholesky factor of P, repaired if need be.
+
+    Repairs, in order: symmetrise; add jitter growing from 1e-12 x mean diagonal
+    (kind REPAIR_JITTER, amount the jitter); clip the eigenvalues at 1e-9 x mean diagonal
+    (REPAIR_CLIP, amount the floor). A non-finite P gives REPAIR_FAILED.
     """
-    try:
-        return np.linalg.cholesky(P)
-    except np.linalg.LinAlgError:
-        pass
+    n = P.shape[0]
+    L = np.zeros((n, n))
+    if cholesky_k(P, L):
+        return L, REPAIR_NONE, 0.0
     if not np.isfinite(P).all():
-        raise np.linalg.LinAlgError(f"covariance has non-finite entries{where}")
-    S = symmetrise(P)
-    scale = max(float(np.trace(S)) / S.shape[0], 1e-300)
+        return L, REPAIR_FAILED, 0.0
+    S = 0.5 * (P + P.T)
+    scale = max(np.trace(S) / n, 1e-300)
     for k in range(6):
         jitter = scale * 10.0 ** (-12 + 2 * k)
-        try:
-            L = np.linalg.cholesky(S + jitter * np.eye(S.shape[0]))
-            if repairs is not None:
-                repairs.append(f"jitter {jitter:.3g}{where}")
-            return L
-        except np.linalg.LinAlgError:
-            continue
+        if cholesky_k(S + jitter * np.eye(n), L):
+            return L, REPAIR_JITTER, jitter
     vals, vecs = np.linalg.eigh(S)
     floor = scale * 1e-9
     fixed = (vecs * np.maximum(vals, floor)) @ vecs.T
-    if repairs is not None:
-        repairs.append(f"eigenvalues clipped at {floor:.3g}{where}")
-    return np.linalg.cholesky(symmetrise(fixed))
+    if cholesky_k(0.5 * (fixed + fixed.T), L):
+        return L, REPAIR_CLIP, floor
+    return L, REPAIR_FAILED, 0.0
+
+
+@kernel
+def sigma_points_k(x, L):
+    """Return the 2n+1 sigma points (2n+1, n) from x and the factor L of (n + lambda) P."""
+    n = x.size
+    out = np.empty((2 * n + 1, n))
+    for j in range(n):
+        out[0, j] = x[j]
+    for i in range(n):
+        for j in range(n):
+            out[1 + i, j] = x[j] + L[j, i]
+            out[1 + n + i, j] = x[j] - L[j, i]
+    return out
+
+
+@kernel
+def weighted_mean_k(points, wm):
+    """Return sum_i wm_i points_i."""
+    n_points, m = points.shape
+    mean = np.zeros(m)
+    for i in range(n_points):
+        for j in range(m):
+            mean[j] += wm[i] * points[i, j]
+    return mean
+
+
+@kernel
+def cross_covariance_k(a, a_mean, b, b_mean, wc):
+    """Return sum_i wc_i (a_i - a_mean)(b_i - b_mean)ᵀ."""
+    n_points, p = a.shape
+    q = b.shape[1]
+    da = np.empty(p)
+    out = np.zeros((p, q))
+    for i in range(n_points):
+        for r in range(p):
+            da[r] = wc[i] * (a[i, r] - a_mean[r])
+        for r in range(p):
+            for s in range(q):
+                out[r, s] += da[r] * (b[i, s] - b_mean[s])
+    return out
+
+
+@kernel
+def unscented_transform_k(points, wm, wc, noise):
+    """Return (mean, covariance + noise) of transformed sigma points."""
+    mean = weighted_mean_k(points, wm)
+    return mean, cross_covariance_k(points, mean, points, mean, wc) + noise
+
+
+@kernel
+def update_k(xp, Pp, sigmas, zs, z, R, wm, wc):
+    """Measurement update from sigma points ``sigmas`` drawn from (xp, Pp) and their
+    predicted readings ``zs``: return (x, P, innovation y, its covariance S, yᵀ S⁻¹ y)."""
+    zbar, S = unscented_transform_k(zs, wm, wc, R)
+    Pxz = cross_covariance_k(sigmas, xp, zs, zbar, wc)
+    y = z - zbar
+    m = y.size
+    rhs = np.empty((m, Pxz.shape[0] + 1))
+    rhs[:, :Pxz.shape[0]] = Pxz.T
+    rhs[:, Pxz.shape[0]] = y
+    sol = np.linalg.solve(S, rhs)  # S⁻¹ [Pxzᵀ | y] without forming S⁻¹
+    K = np.ascontiguousarray(sol[:, :Pxz.shape[0]].T)
+    x = xp + K @ y
+    P = Pp - K @ S @ np.ascontiguousarray(K.T)
+    P = 0.5 * (P + P.T)
+    return x, P, y, S, float(np.dot(y, sol[:, Pxz.shape[0]]))
+
+
+# --- the Python API ---------------------------------------------------------------------------
+
+def repair_message(kind: int, amount: float) -> str:
+    return f"jitter {amount:.3g}" if kind == REPAIR_JITTER else f"eigenvalues clipped at {amount:.3g}"
+
+
+def cholesky_repaired(P, repairs: list | None = None, where: str = ""):
+    """Return the lower Cholesky factor of P, repairing P if it is not positive definite
+    (see :func:`cholesky_repair_k`). Each repair is appended to ``repairs`` (with
+    ``where``). Raises ``np.linalg.LinAlgError`` if P has a non-finite entry."""
+    L, kind, amount = cholesky_repair_k(np.ascontiguousarray(P, dtype=float))
+    if kind == REPAIR_FAILED:
+        raise np.linalg.LinAlgError(f"covariance has non-finite entries{where}")
+    if kind != REPAIR_NONE and repairs is not None:
+        repairs.append(repair_message(kind, amount) + where)
+    return L
 
 
 def sigma_points(x, P, w: Weights, repairs=None, where=""):
     """Return the 2n+1 sigma points of (x, P), shape (2n+1, n)."""
-    L = cholesky_repaired((w.n + w.lam) * P, repairs, where)
-    return np.concatenate([x[None, :], x[None, :] + L.T, x[None, :] - L.T], axis=0)
+    return sigma_points_k(np.asarray(x, dtype=float), cholesky_repaired((w.n + w.lam) * P, repairs, where))
 
 
 def unscented_transform(sigmas, w: Weights, noise_cov=None):
     """Return (mean, covariance) of transformed sigma points (m-dimensional), plus noise."""
-    mean = w.wm @ sigmas
-    d = sigmas - mean
-    cov = (d.T * w.wc) @ d
-    if noise_cov is not None:
-        cov = cov + noise_cov
-    return mean, cov
+    sigmas = np.ascontiguousarray(sigmas, dtype=float)
+    noise = np.zeros((sigmas.shape[1],) * 2) if noise_cov is None else np.ascontiguousarray(noise_cov, dtype=float)
+    return unscented_transform_k(sigmas, w.wm, w.wc, noise)
 
 
 def predict(x, P, fx, Q, w: Weights, repairs=None, where=""):
     """Time update: return (x̄, P̄). ``fx`` maps (2n+1, n) -> (2n+1, n)."""
-    sigmas_f = fx(sigma_points(x, P, w, repairs, where))
-    xp, Pp = unscented_transform(sigmas_f, w, Q)
-    return xp, Pp
+    return unscented_transform(fx(sigma_points(x, P, w, repairs, where)), w, Q)
 
 
 @dataclass
@@ -115,13 +224,8 @@ def update(xp, Pp, z, hx, R, w: Weights, repairs=None, where=""):
 
     ``hx`` maps (2n+1, n) -> (2n+1, m); ``z`` is (m,); ``R`` is (m, m).
     """
-    sigmas_f = sigma_points(xp, Pp, w, repairs, where)
-    zs = hx(sigmas_f)
-    zbar, S = unscented_transform(zs, w, R)
-    Pxz = ((sigmas_f - xp).T * w.wc) @ (zs - zbar)
-    y = z - zbar
-    K = np.linalg.solve(S.T, Pxz.T).T  # K = Pxz S⁻¹ without forming S⁻¹
-    x = xp + K @ y
-    P = symmetrise(Pp - K @ S @ K.T)
-    nis = float(y @ np.linalg.solve(S, y))
+    sigmas = sigma_points(xp, Pp, w, repairs, where)
+    zs = np.ascontiguousarray(hx(sigmas), dtype=float)
+    x, P, y, S, nis = update_k(np.asarray(xp, dtype=float), np.ascontiguousarray(Pp, dtype=float), sigmas, zs,
+                               np.asarray(z, dtype=float), np.ascontiguousarray(R, dtype=float), w.wm, w.wc)
     return Update(x=x, P=P, innovation=y, S=S, nis=nis)

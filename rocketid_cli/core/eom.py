@@ -54,18 +54,20 @@ def loads(q, cl, cd, cm, reference_area, reference_length):
     return qs * cl, qs * cd, qs * reference_length * cm
 
 
-def derivatives(h, v, phi, alpha, omega, lift, drag, moment, thrust, mass, inertia, site_altitude):
+def derivatives(h, v, phi, alpha, omega, tangential, normal, moment, mass, inertia, site_altitude):
     """Return (dh, dV, dphi, dalpha, domega)/dt (module docstring); inputs broadcast.
 
-    Compiled as :data:`derivatives_point` for the simulator's and the filter's kernels.
+    ``tangential`` = T cos(alpha) - D is the force along the velocity and ``normal`` =
+    L + T sin(alpha) the force across it (N), so that unpowered flight, the filter's case,
+    costs no trigonometry of alpha. Compiled as :data:`derivatives_point` for the kernels.
     """
     gamma = phi - alpha
     g = gravity_point(h + site_altitude)
     r = R_EARTH + site_altitude + h
     sin_g, cos_g = np.sin(gamma), np.cos(gamma)
     dh = v * sin_g
-    dv = (thrust * np.cos(alpha) - drag) / mass - g * sin_g
-    dalpha = omega - (lift + thrust * np.sin(alpha)) / (mass * v) - (v / r - g / v) * cos_g
+    dv = tangential / mass - g * sin_g
+    dalpha = omega - normal / (mass * v) - (v / r - g / v) * cos_g
     domega = moment / inertia
     return dh, dv, omega, dalpha, domega
 
@@ -91,8 +93,9 @@ point_mass_point = kernel(point_mass)
 
 def rhs(x, lift, drag, moment, thrust, mass, inertia, site_altitude=0.0):
     """Return dx/dt, shape like ``x`` (..., 5), for the given loads (module docstring)."""
-    d = derivatives(x[..., H], x[..., V], x[..., PHI], x[..., ALPHA], x[..., OMEGA], lift, drag, moment, thrust, mass,
-                    inertia, site_altitude)
+    alpha = x[..., ALPHA]
+    d = derivatives(x[..., H], x[..., V], x[..., PHI], alpha, x[..., OMEGA], thrust * np.cos(alpha) - drag,
+                    lift + thrust * np.sin(alpha), moment, mass, inertia, site_altitude)
     return np.stack(np.broadcast_arrays(*d), axis=-1)
 
 

@@ -116,65 +116,85 @@ def _term(row, slots, j):
 
 
 @kernel
-def _loads(row, slots, drag_model, h, v, alpha, omega, elevator, area, length, site):
-    """Return (lift, drag, moment) at altitude h, airspeed v (the coefficients see it held at MIN_SPEED)."""
+def _terms(row, slots):
+    """Return the seven terms of eq. 4 carried by the state ``row`` (zero where not carried)."""
+    return (_term(row, slots, 0), _term(row, slots, 1), _term(row, slots, 2), _term(row, slots, 3),
+            _term(row, slots, 4), _term(row, slots, 5), _term(row, slots, 6))
+
+
+@kernel
+def _dynamic(row, n_dyn):
+    """Return the dynamic states of ``row`` as a 5-tuple (the drag model's three, then zeros)."""
+    return (row[0], row[1], row[2], row[3] if n_dyn > 3 else 0.0, row[4] if n_dyn > 4 else 0.0)
+
+
+@kernel
+def _loads(p, drag_model, h, v, alpha, omega, elevator, area, length, site):
+    """Return (lift, drag, moment) for the terms ``p`` at altitude h and airspeed v (the
+    coefficients see the airspeed held at MIN_SPEED)."""
     _, _, rho, _ = isa_point(h + site)
     qs = 0.5 * rho * v**2 * area
     if drag_model:
-        return 0.0, qs * row[slots[2]], 0.0
-    cl, cd, cm = aero.coefficients_point(_term(row, slots, 0), _term(row, slots, 1), _term(row, slots, 2),
-                                         _term(row, slots, 3), _term(row, slots, 4), _term(row, slots, 5),
-                                         _term(row, slots, 6), alpha, elevator, omega, max(v, MIN_SPEED), length)
+        return 0.0, qs * p[2], 0.0
+    cl, cd, cm = aero.coefficients_point(p[0], p[1], p[2], p[3], p[4], p[5], p[6], alpha, elevator, omega,
+                                         max(v, MIN_SPEED), length)
     return qs * cl, qs * cd, qs * length * cm
 
 
 @kernel
-def _rates(d, row, out, elevator, mass, slots, drag_model, area, length, inertia, site):
-    """Fill ``out`` with d/dt of the dynamic states ``d`` (the parameters come from ``row``)."""
+def _rates(d, p, elevator, mass, drag_model, area, length, inertia, site):
+    """Return d/dt of the dynamic states ``d`` (a 5-tuple, see _dynamic) for the terms ``p``."""
     v = max(d[1], MIN_SPEED)
     if drag_model:
-        _, drag, _ = _loads(row, slots, True, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
-        out[0], out[1], out[2] = eom.point_mass_point(d[0], v, d[2], 0.0, drag, mass, site)
-    else:
-        lift, drag, moment = _loads(row, slots, False, d[0], d[1], d[3], d[4], elevator, area, length, site)
-        out[0], out[1], out[2], out[3], out[4] = eom.derivatives_point(d[0], v, d[2], d[3], d[4], lift, drag, moment,
-                                                                        0.0, mass, inertia, site)
+        _, drag, _ = _loads(p, True, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
+        dh, dv, dgamma = eom.point_mass_point(d[0], v, d[2], 0.0, drag, mass, site)
+        return dh, dv, dgamma, 0.0, 0.0
+    lift, drag, moment = _loads(p, False, d[0], d[1], d[3], d[4], elevator, area, length, site)
+    return eom.derivatives_point(d[0], v, d[2], d[3], d[4], -drag, lift, moment, mass, inertia, site)
+
+
+@kernel
+def _step(d, a, k):
+    """Return d + a k for 5-tuples."""
+    return d[0] + a * k[0], d[1] + a * k[1], d[2] + a * k[2], d[3] + a * k[3], d[4] + a * k[4]
+
+
+@kernel
+def _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site):
+    """One RK4 step of size ``h`` from ``d`` (the stages of core.rk4)."""
+    k1 = _rates(d, p, elevator, mass, drag_model, area, length, inertia, site)
+    k2 = _rates(_step(d, 0.5 * h, k1), p, elevator, mass, drag_model, area, length, inertia, site)
+    k3 = _rates(_step(d, 0.5 * h, k2), p, elevator, mass, drag_model, area, length, inertia, site)
+    k4 = _rates(_step(d, h, k3), p, elevator, mass, drag_model, area, length, inertia, site)
+    c = h / 6.0
+    return (d[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), d[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+            d[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), d[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
+            d[4] + c * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4]))
 
 
 @kernel
 def derivatives_points(X, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
     out = np.empty((X.shape[0], n_dyn))
     for i in range(X.shape[0]):
-        _rates(X[i, :n_dyn], X[i], out[i], elevator, mass, slots, drag_model, area, length, inertia, site)
+        r = _rates(_dynamic(X[i], n_dyn), _terms(X[i], slots), elevator, mass, drag_model, area, length, inertia, site)
+        for j in range(n_dyn):
+            out[i, j] = r[j]
     return out
 
 
 @kernel
 def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
-    """Integrate every row of ``X`` over ``dt`` by RK4 in ``n_sub`` substeps (the same
-    stages as core.rk4); parameters and biases are held."""
+    """Integrate every row of ``X`` over ``dt`` by RK4 in ``n_sub`` substeps; parameters
+    and biases are held. The state is carried in scalars: no arrays in the inner loop."""
     out = X.copy()
     h = dt / n_sub
-    d = np.empty(n_dyn)
-    y = np.empty(n_dyn)
-    k1, k2, k3, k4 = np.empty(n_dyn), np.empty(n_dyn), np.empty(n_dyn), np.empty(n_dyn)
     for i in range(X.shape[0]):
-        row = X[i]
-        d[:] = row[:n_dyn]
+        p = _terms(X[i], slots)
+        d = _dynamic(X[i], n_dyn)
         for _ in range(n_sub):
-            _rates(d, row, k1, elevator, mass, slots, drag_model, area, length, inertia, site)
-            for j in range(n_dyn):
-                y[j] = d[j] + (0.5 * h) * k1[j]
-            _rates(y, row, k2, elevator, mass, slots, drag_model, area, length, inertia, site)
-            for j in range(n_dyn):
-                y[j] = d[j] + (0.5 * h) * k2[j]
-            _rates(y, row, k3, elevator, mass, slots, drag_model, area, length, inertia, site)
-            for j in range(n_dyn):
-                y[j] = d[j] + h * k3[j]
-            _rates(y, row, k4, elevator, mass, slots, drag_model, area, length, inertia, site)
-            for j in range(n_dyn):
-                d[j] = d[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
-        out[i, :n_dyn] = d
+            d = _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site)
+        for j in range(n_dyn):
+            out[i, j] = d[j]
     return out
 
 
@@ -192,7 +212,8 @@ def measure_points(X, state_index, bias_index, elevator, mass, n_dyn, slots, dra
         if need_loads:
             alpha = 0.0 if drag_model else row[3]
             omega = 0.0 if drag_model else row[4]
-            lift, drag, _ = _loads(row, slots, drag_model, row[0], row[1], alpha, omega, elevator, area, length, site)
+            lift, drag, _ = _loads(_terms(row, slots), drag_model, row[0], row[1], alpha, omega, elevator, area, length,
+                                   site)
             ax, ay = eom.specific_force_point(alpha, lift, drag, 0.0, mass)
         for c in range(m):
             s = state_index[c]

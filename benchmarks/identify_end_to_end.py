@@ -1,0 +1,123 @@
+"""The whole ``rocketid identify`` command against filterpy's filtering alone, on one log.
+
+    python benchmarks/identify_end_to_end.py [--rate 20] [--seed 3] [--log FILE]
+
+Simulates the default flight at ``--rate`` Hz (or takes ``--log``, a telemetry file), runs
+``rocketid identify`` on it as a new process (once to fill numba's cache if it is empty,
+then the best of three), and runs filterpy's UnscentedKalmanFilter over the same window
+with the same states, channels, noise, initial state and substeps that identify recorded
+in its metadata, the model given to filterpy as Python (the project's model functions
+uncompiled, NUMBA_DISABLE_JIT=1, in a child process). Prints both times and the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def _filterpy_case(log, identified):
+    from rocketid_cli.core import aero, idmodels
+    from rocketid_cli.tables import read_metadata, read_table
+    from rocketid_cli.vehicle import vehicle_from_metadata
+
+    meta = read_metadata(identified)
+    tuning = meta["tuning"]
+    names = list(tuning["initial_state"])
+    params = tuple(n for n in names if n in aero.ALL_PARAMETERS)
+    biases = tuple(n[len("bias_"):] for n in names if n.startswith("bias_"))
+    layout = idmodels.Layout(meta["model"], params, biases)
+    vehicle = vehicle_from_metadata(meta["vehicle"], str(identified))
+    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    frame, _ = read_table(log, "telemetry")
+    w = meta["window"]
+    sub = frame[(frame["time"] >= w["start"]) & (frame["time"] <= w["end"])]
+    channels = meta["channels"]
+    t = sub["time"].to_numpy(dtype=float)
+    Z = np.column_stack([sub[c].to_numpy(dtype=float) for c in channels])
+    de = sub["elevator"].to_numpy(dtype=float) if "elevator" in sub else np.zeros(t.size)
+    mass = sub["mass"].to_numpy(dtype=float) if "mass" in sub else np.full(t.size, vehicle.mass)
+    x0 = np.array([tuning["initial_state"][n] for n in names])
+    P0 = np.diag(np.array([tuning["initial_std"][n] for n in names]) ** 2)
+    Q_rate = np.diag(np.array([tuning["process_noise_per_sqrt_s"][n] for n in names]) ** 2)
+    R = np.diag(np.array([tuning["measurement_noise"][c]["sigma"] for c in channels]) ** 2)
+    sp = tuning["sigma_points"]
+    n_sub = int(np.ceil(float(np.median(np.diff(t))) / tuning["max_substep"] - 1e-9))
+    return layout, airframe, t, Z, de, mass, x0, P0, Q_rate, R, channels, sp, n_sub
+
+
+def filterpy_filtering(log, identified):
+    """Return the seconds filterpy's UKF takes over identify's window (filtering only)."""
+    from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+    from rocketid_cli.core import idmodels
+
+    layout, airframe, t, Z, de, mass, x0, P0, Q_rate, R, channels, sp, n_sub = _filterpy_case(log, identified)
+    n = x0.size
+    state = {"k": 0}
+    points = MerweScaledSigmaPoints(n, alpha=sp["alpha"], beta=sp["beta"], kappa=sp["kappa"])
+    dt = float(np.median(np.diff(t)))
+    f = UnscentedKalmanFilter(
+        n, len(channels), dt, points=points,
+        fx=lambda x, dt: idmodels.propagate(layout, x[None], dt, n_sub, de[state["k"] - 1], mass[state["k"] - 1], airframe)[0],
+        hx=lambda x: idmodels.measure(layout, x[None], channels, de[state["k"]], mass[state["k"]], airframe)[0],
+    )
+    f.x, f.P, f.R = x0.copy(), P0.copy(), R
+    t0 = time.perf_counter()
+    for k in range(t.size):
+        state["k"] = k
+        if k:
+            f.Q = Q_rate * (t[k] - t[k - 1])
+            f.predict(dt=t[k] - t[k - 1])
+        else:
+            f.sigmas_f = points.sigma_points(f.x, f.P)
+        if np.isfinite(Z[k]).all():  # filterpy updates all channels or none
+            f.update(Z[k])
+    return time.perf_counter() - t0, t.size, n, len(channels), n_sub
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--rate", type=float, default=20.0)
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--log")
+    ap.add_argument("--child", nargs=2, metavar=("LOG", "IDENTIFIED"))
+    args = ap.parse_args()
+    if args.child:
+        print(json.dumps(filterpy_filtering(*args.child)))
+        return 0
+    rocketid = [sys.executable, "-m", "rocketid_cli"]
+    with tempfile.TemporaryDirectory() as d:
+        log = args.log or str(Path(d) / "flight.parquet")
+        if not args.log:
+            subprocess.run(rocketid + ["simulate", "--seed", str(args.seed), "--rate", str(args.rate), "-o", log, "-q"], check=True)
+        out = str(Path(d) / "identified.parquet")
+        t0 = time.perf_counter()
+        subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True)
+        first = time.perf_counter() - t0
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True)
+            best = min(best, time.perf_counter() - t0)
+        done = subprocess.run([sys.executable, __file__, "--child", log, out], env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
+                              capture_output=True, text=True, check=True)
+        ref, steps, n, m, n_sub = json.loads(done.stdout.strip().splitlines()[-1])
+    print(f"log: {'default simulated flight at %g Hz' % args.rate if not args.log else args.log}; "
+          f"window {steps} steps, {n} states, {m} channels, {n_sub} RK4 substeps per step")
+    print(f"rocketid identify, whole command (best of 3): {best:6.2f} s   (first run: {first:.2f} s)")
+    print(f"filterpy UKF, filtering alone, model as Python: {ref:6.2f} s")
+    print(f"ratio: {ref / best:.1f} x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

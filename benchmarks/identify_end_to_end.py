@@ -25,16 +25,17 @@ import numpy as np
 
 
 def _filterpy_case(log, identified):
-    from rocketid_cli.core import aero, idmodels
+    from rocketid_cli.core import idmodels
     from rocketid_cli.tables import read_metadata, read_table
     from rocketid_cli.vehicle import vehicle_from_metadata
 
     meta = read_metadata(identified)
     tuning = meta["tuning"]
-    names = list(tuning["initial_state"])
-    params = tuple(n for n in names if n in aero.ALL_PARAMETERS)
-    biases = tuple(n[len("bias_"):] for n in names if n.startswith("bias_"))
+    init = tuning["initial_state"]  # the metadata's JSON has its keys sorted: rebuild the filter's order
+    params = tuple(p for p in idmodels.PARAMETERS[meta["model"]] if p in init)
+    biases = tuple(c for c in meta["channels"] if f"bias_{c}" in init)
     layout = idmodels.Layout(meta["model"], params, biases)
+    names = list(layout.names)
     vehicle = vehicle_from_metadata(meta["vehicle"], str(identified))
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     frame, _ = read_table(log, "telemetry")
@@ -42,7 +43,8 @@ def _filterpy_case(log, identified):
     sub = frame[(frame["time"] >= w["start"]) & (frame["time"] <= w["end"])]
     channels = meta["channels"]
     t = sub["time"].to_numpy(dtype=float)
-    Z = np.column_stack([sub[c].to_numpy(dtype=float) for c in channels])
+    removed = {c: b["value"] for c, b in meta["biases"].items() if b["source"].startswith("measured on the pad")}
+    Z = np.column_stack([sub[c].to_numpy(dtype=float) - removed.get(c, 0.0) for c in channels])
     de = sub["elevator"].to_numpy(dtype=float) if "elevator" in sub else np.zeros(t.size)
     mass = sub["mass"].to_numpy(dtype=float) if "mass" in sub else np.full(t.size, vehicle.mass)
     x0 = np.array([tuning["initial_state"][n] for n in names])

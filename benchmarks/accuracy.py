@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 
 from rocketid_cli.stages import identify, simulate
-from rocketid_cli.stages.common import truth_reference
+from rocketid_cli.stages.common import accuracy_against_truth
 from rocketid_cli.vehicle import default_vehicle
 
 FLIGHTS = {
@@ -42,15 +42,11 @@ def main():
             elapsed = time.perf_counter() - t0
             tel = pd.read_parquet(path)
             c, m = result.columns, result.metadata
-            ti = np.searchsorted(tel["time"].to_numpy(), c["time"] - 1e-9)
-            sel = c["time"] >= m["window"]["start"] + 8.0
-            cd_err = np.abs(c["cd"][sel] / tel["true_cd"].to_numpy()[ti][sel] - 1)
-            true_cl = tel["true_cl"].to_numpy()[ti][sel]
-            cl_rms = np.sqrt(np.mean((c["cl"][sel] - true_cl) ** 2)) / np.sqrt(np.mean(true_cl**2))
-            ref = truth_reference(tel, m["window"]["start"] + 8.0, m["window"]["end"], default_vehicle().reference_length)
+            acc = accuracy_against_truth(tel, c, m, default_vehicle().reference_length)
+            sel, ref = acc["selection"], acc["reference"]
             params = " ".join(f"{p} {100 * (np.mean(c[p][sel]) / ref[p] - 1):+.1f}%" for p in m["parameters"] if not p.startswith("bias"))
-            print(f"{name:40s} {m['model']:6s} {100 * np.median(cd_err):6.2f}% {100 * np.percentile(cd_err, 95):6.2f}% "
-                  f"{100 * cl_rms:6.2f}%  {params}  ({elapsed:.1f} s)")
+            print(f"{name:40s} {m['model']:6s} {100 * acc['cd_median']:6.2f}% {100 * acc['cd_p95']:6.2f}% "
+                  f"{100 * acc['cl_rms']:6.2f}%  {params}  ({elapsed:.1f} s)")
 
 
 if __name__ == "__main__":

@@ -259,6 +259,41 @@ def run(
 
 
 @app.command()
+def campaign(
+    spec: Path = typer.Argument(..., help="Campaign TOML: [campaign] seed, runs, grid, vehicle; [dispersions]; [identify]."),
+    out: Path = typer.Option(..., "--out", help="Folder for the results dataset and the summary; a rerun resumes there."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="An existing Dask scheduler, e.g. tcp://HOST:8786 "
+                                            "(default: a local cluster, one worker process per core)."),
+    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
+    artefacts: bool = typer.Option(False, "--artefacts", help="Also keep each case's telemetry and identification tables in "
+                                   "OUT/runs/."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Run a Monte Carlo identification study (simulate -> identify per case) on Dask.
+
+    Example: rocketid campaign rate-study.toml --out study      (then: study/summary.html, study/results/)
+    """
+
+    def work():
+        from .errors import UsageError
+        from .progress import Progress
+        from .stages import campaign as stage
+
+        if workers is not None and workers < 1:
+            raise UsageError(f"--workers: expected 1 or more, got {workers}")
+        try:
+            with Progress("campaign", quiet) as progress:
+                done = stage.run(spec, out, scheduler, workers, artefacts, progress)
+        except KeyboardInterrupt:
+            _fail(f"interrupted; the cases done are kept in {out}/results, and a rerun resumes from them", 130)
+        _say(quiet, f"wrote {done['dataset']} ({done['cases']} cases: {done['ran']} run now, {done['skipped']} already done, "
+                    f"{done['failed']} failed) and {done['summary'][0]}, {done['summary'][1]} in {done['seconds']:.0f} s")
+
+    _guard(debug, work)
+
+
+@app.command()
 def simulate(
     output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),

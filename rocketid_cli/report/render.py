@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import math
 import re
 import shutil
 import tempfile
@@ -24,10 +25,18 @@ def _fmt(value, unit=""):
     return f"{value}{unit}"
 
 
+def _num(value, digits=2):
+    """A number with ``digits`` decimals, or a dash when there is none (NaN, None)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    return f"{value:.{digits}f}"
+
+
 def _env():
     env = Environment(loader=PackageLoader("rocketid_cli.report", "templates"), autoescape=select_autoescape(["html", "j2"]),
                       keep_trailing_newline=True)
     env.globals["fmt"] = _fmt
+    env.globals["num"] = _num
     return env
 
 

@@ -46,6 +46,10 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, meta, telemetry_path)
     tuning = load_tuning(tuning_path)
     warnings: list = []
+    for name in ("altitude", "accel_x"):  # required by the schema, and the filter cannot start without readings
+        if not present(frame, name):
+            raise InputError("no readings (every value is missing); identify needs the altitude and the axial acceleration",
+                             file=telemetry_path, column=name)
     t_all = frame["time"].to_numpy(dtype=float)
     w0, w1, window_reason = detect_window(frame, meta, start, end)
     in_window = (t_all >= w0) & (t_all <= w1)

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from rocketid_cli.stages import identify, simulate
-from rocketid_cli.stages.common import truth_reference
+from rocketid_cli.stages.common import accuracy_against_truth, truth_reference
 from rocketid_cli.vehicle import default_vehicle
 
 FLIGHTS = {  # name: simulate settings
@@ -35,22 +35,12 @@ def flights(tmp_path_factory):
     return out
 
 
-def _errors(telemetry, result):
-    c, m = result.columns, result.metadata
-    ti = np.searchsorted(telemetry["time"].to_numpy(), c["time"] - 1e-9)
-    sel = c["time"] >= m["window"]["start"] + 8.0
-    true_cd = telemetry["true_cd"].to_numpy()[ti][sel]
-    true_cl = telemetry["true_cl"].to_numpy()[ti][sel]
-    cd_err = np.abs(c["cd"][sel] / true_cd - 1.0)
-    cl_rms = np.sqrt(np.mean((c["cl"][sel] - true_cl) ** 2)) / np.sqrt(np.mean(true_cl**2))
-    return cd_err, cl_rms
-
-
 @pytest.mark.parametrize("name", list(FLIGHTS))
 def test_flights_meet_the_papers_two_percent(flights, name):
     # Every flight, the paper's own 10 Hz unexcited case included, with biases estimated.
-    cd_err, cl_rms = _errors(*flights[name])
-    p95, median = 100 * np.percentile(cd_err, 95), 100 * np.median(cd_err)
+    telemetry, result = flights[name]
+    acc = accuracy_against_truth(telemetry, result.columns, result.metadata, default_vehicle().reference_length)
+    p95, median, cl_rms = 100 * acc["cd_p95"], 100 * acc["cd_median"], acc["cl_rms"]
     assert p95 <= 2.0, f"{name}: expected the cd 95th-percentile error to be at most 2 %, but got {p95:.2f} %"
     assert median <= 1.0, f"{name}: expected the cd median error to be at most 1 %, but got {median:.2f} %"
     assert 100 * cl_rms <= 5.0, f"{name}: expected the cl RMS error to be at most 5 % of its RMS, but got {100 * cl_rms:.2f} %"

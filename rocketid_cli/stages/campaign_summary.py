@@ -1,0 +1,71 @@
+"""The campaign's summary: error statistics against each dispersion (rendered by report.campaign)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+METRICS = (  # column, label
+    ("cd_p95_err_pct", "cd 95th-percentile error (%)"),
+    ("cl_rms_err_pct", "cl RMS error (% of its RMS)"),
+    ("abs_err_cl_alpha_pct", "cl_alpha error, absolute (%)"),
+    ("abs_err_cl_delta_e_pct", "cl_delta_e error, absolute (%)"),
+)
+BINS = 4  # a range-valued dispersion is summarised in this many quantile bins
+
+
+def _with_abs(frame):
+    frame = frame.copy()
+    for p in ("cl_alpha", "cl_delta_e"):
+        frame[f"abs_err_{p}_pct"] = frame[f"err_{p}_pct"].abs()
+    return frame
+
+
+def _stats(group) -> dict:
+    ok = group[group["status"] == "ok"]
+    out = {"n": int(len(group)), "failed": int((group["status"] != "ok").sum()),
+           "converged_pct": float(100 * np.isfinite(ok["converged_at"]).mean()) if len(ok) else float("nan")}
+    for col, _ in METRICS:
+        v = ok[col].to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        out[col] = {"median": float(np.median(v)) if v.size else float("nan"),
+                    "p90": float(np.percentile(v, 90)) if v.size else float("nan")}
+    return out
+
+
+def groups(frame, d):
+    """Yield (label, value for plotting, rows) for each value (a list) or quantile bin (a range) of dispersion ``d``."""
+    col = frame[d.column]
+    if d.kind == "choice":
+        for value in d.values:
+            rows = frame[col == value]
+            if len(rows):
+                yield (str(value).lower() if isinstance(value, bool) else f"{value:g}"), value, rows
+        return
+    edges = np.unique(np.quantile(col.to_numpy(dtype=float), np.linspace(0, 1, BINS + 1)))
+    if edges.size < 2:
+        yield f"{edges[0]:.3g}", float(edges[0]), frame
+        return
+    for i in range(edges.size - 1):
+        last = i == edges.size - 2
+        rows = frame[(col >= edges[i]) & ((col <= edges[i + 1]) if last else (col < edges[i + 1]))]
+        if len(rows):
+            yield f"{edges[i]:.3g} to {edges[i + 1]:.3g}", float(rows[d.column].median()), rows
+
+
+def summarise(campaign, frame) -> dict:
+    """Return the summary's content: overall statistics, per-dispersion tables, failures."""
+    frame = _with_abs(frame)
+    varied = [d for d in campaign.dispersions if (d.kind == "choice" and len(d.values) > 1) or d.kind == "range"]
+    fixed = [d for d in campaign.dispersions if d not in varied]
+    ok = frame[frame["status"] == "ok"]
+    return {
+        "source": campaign.source, "digest": campaign.digest, "seed": campaign.seed, "grid": campaign.grid, "runs": campaign.runs,
+        "cases": int(len(frame)), "overall": _stats(frame),
+        "models": {str(k): int(v) for k, v in ok["model"].value_counts().sort_index().items()},
+        "wall_time_median_s": float(frame["wall_time_s"].median()),
+        "fixed": [(d.name, d.values[0]) for d in fixed],
+        "dispersions": [{"name": d.name, "kind": d.kind, "values": list(d.values),
+                         "rows": [{"label": label, **_stats(rows)} for label, _, rows in groups(frame, d)]} for d in varied],
+        "failures": [{"case": int(r.case), "error": r.error} for r in frame[frame["status"] != "ok"].itertuples()],
+        "identify": campaign.identify, "metrics": METRICS,
+    }

@@ -1,0 +1,164 @@
+"""`rocketid campaign`: a 20-run campaign on a local Dask cluster, determinism, resumption
+after an interruption, recorded failures, and the campaign file's checks (issue 8)."""
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pyarrow.dataset as ds
+import pytest
+
+from rocketid_cli.errors import InputError
+from rocketid_cli.stages import campaign
+
+SPEC = """
+[campaign]
+seed = 11
+runs = 20
+
+[dispersions]
+rate = [10, 20]
+excitation = false
+noise_scale = {min = 0.5, max = 1.5}
+truth_scale = {cd = {min = 0.95, max = 1.05}}
+
+[dispersions.sensors.altitude]
+dropout = [0.0, 0.0, 0.0, 1.0]  # a quarter of the cases lose their altimeter: those must fail, and be recorded
+"""
+VOLATILE = ["wall_time_s", "worker"]  # the only columns allowed to differ between runs of a case
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "rocketid_cli", "campaign", *map(str, args)], capture_output=True, text=True,
+                          timeout=900, **kw)
+
+
+def _stable(out):
+    return campaign.read_results(out).drop(columns=VOLATILE)
+
+
+@pytest.fixture(scope="module")
+def twenty(tmp_path_factory):
+    d = tmp_path_factory.mktemp("campaign")
+    spec = d / "spec.toml"
+    spec.write_text(SPEC)
+    out = d / "out"
+    done = _cli(spec, "--out", out, "--workers", 2, "-q")
+    return spec, out, done
+
+
+def test_a_twenty_run_campaign_completes_on_a_local_cluster(twenty):
+    spec, out, done = twenty
+    assert done.returncode == 0, done.stderr
+    frame = campaign.read_results(out)
+    assert list(frame["case"]) == list(range(20))
+    assert set(frame["rate"]) == {10.0, 20.0}
+    assert frame["noise_scale"].between(0.5, 1.5).all() and frame["truth_scale_cd"].between(0.95, 1.05).all()
+    ok = frame[frame["status"] == "ok"]
+    assert len(ok) >= 10, f"expected most cases to run, got {len(ok)} of 20"
+    assert ok["cd_p95_err_pct"].notna().all() and ok["est_cd0"].notna().all() and ok["err_cl_alpha_pct"].notna().all()
+    assert (ok["wall_time_s"] > 0).all() and ok["model"].isin(["full", "lumped", "drag"]).all()
+    # one dataset, readable by pyarrow's dataset reader (DuckDB and Dask read the same folder)
+    assert ds.dataset(out / "results", format="parquet").count_rows() == 20
+    html = (out / "summary.html").read_text()
+    assert "Against rate" in html and 'id="fig-rate-claim"' in html and "<svg" in html and "http" not in html.split("<svg")[0]
+    md = (out / "summary.md").read_text()
+    assert "## Against rate" in md
+    for line in md.splitlines():
+        if line.startswith("!["):
+            assert (out / line[line.index("(") + 1:-1]).exists(), line
+
+
+def test_a_failing_case_is_recorded_and_does_not_stop_the_campaign(twenty):
+    _, out, _ = twenty
+    frame = campaign.read_results(out)
+    lost = frame["sensors_altitude_dropout"] == 1.0
+    assert lost.any() and (~lost).any()
+    assert (frame.loc[lost, "status"] == "failed").all()
+    assert frame.loc[lost, "error"].str.contains("column 'altitude': no readings").all()
+    assert (frame.loc[~lost, "status"] == "ok").all(), frame.loc[~lost & (frame["status"] != "ok"), "error"].tolist()
+
+
+def test_a_rerun_skips_what_is_done_and_gives_the_same_rows(twenty, tmp_path):
+    spec, out, _ = twenty
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    for case in (3, 8, 17):
+        (again / "results" / f"case-{case:06d}.parquet").unlink()
+    done = _cli(spec, "--out", again, "--workers", 2)
+    assert done.returncode == 0, done.stderr
+    assert "3 run now, 17 already done" in done.stdout
+    pd.testing.assert_frame_equal(_stable(again), _stable(out))
+
+
+def test_a_killed_campaign_resumes_to_the_same_dataset(twenty, tmp_path):
+    spec, out, _ = twenty
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "rocketid_cli", "campaign", str(spec), "--out", str(killed), "--workers", "2",
+                             "-q"], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and len(list((killed / "results").glob("case-*.parquet"))) < 3:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_before = len(list((killed / "results").glob("case-*.parquet")))
+    assert 3 <= n_before < 20, f"expected the kill halfway, with 3 to 19 cases done, got {n_before}"
+    assert not list((killed / "results").glob(".*")), "a killed campaign left a half-written part file"
+    done = _cli(spec, "--out", killed, "--workers", 2)
+    assert done.returncode == 0, done.stderr
+    assert f"{20 - n_before} run now, {n_before} already done" in done.stdout
+    pd.testing.assert_frame_equal(_stable(killed), _stable(out))
+
+
+def test_the_cases_are_defined_by_the_file_alone(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(SPEC)
+    a, b = campaign.load_campaign(spec).cases(), campaign.load_campaign(spec).cases()
+    assert a == b and len(a) == 20
+    assert len({c["seed"] for c in a}) == 20
+    grid = tmp_path / "grid.toml"
+    grid.write_text("[campaign]\nseed = 1\ngrid = true\nruns = 2\n[dispersions]\nrate = [10, 20, 50]\nexcitation = [true, false]\n"
+                    "noise_scale = {min = 1, max = 2}\n")
+    cases = campaign.load_campaign(grid).cases()
+    assert len(cases) == 12
+    assert sorted({(c["values"]["rate"], c["values"]["excitation"]) for c in cases}) == sorted(
+        (r, e) for r in (10, 20, 50) for e in (True, False))
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("[campaign]\nruns = 3\n", "key 'campaign.seed': expected an integer >= 0"),
+    ("[campaign]\nseed = 1\nruns = 0\n", "key 'campaign.runs': expected a whole number of runs >= 1"),
+    ("[campaign]\nseed = 1\nruns = 2\n[dispersions]\nrate = [10, -5]\n", "key 'rate': expected a number from 0.5 to 2000, got -5"),
+    ("[campaign]\nseed = 1\nruns = 2\n[dispersions]\nwind = 3\n", "unknown key 'dispersions.wind'"),
+    ("[campaign]\nseed = 1\nruns = 2\n[dispersions]\nnoise_scale = {min = 2, max = 1}\n", "expected min <= max"),
+    ("[campaign]\nseed = 1\nruns = 2\n[dispersions.sensors.gps]\nnoise = 1\n", "unknown key 'sensors.gps'"),
+    ("[campaign]\nseed = 1\nruns = 2\n[dispersions.sensors.accel_x]\nglitch = 1\n", "unknown key 'sensors.accel_x.glitch'"),
+    ("[campaign]\nseed = 1\nruns = 2\n[identify]\nmodel = 'best'\n", "key 'identify.model': expected auto, full, lumped or drag"),
+    ("[campaign]\nseed = 1\nruns = 2\n[identify]\ntuning = 'missing.toml'\n", "tuning file not found"),
+    ("[campaign]\nseed = 1\nruns = 2\nvehicle = 'missing.toml'\n", "not found"),
+])
+def test_a_bad_campaign_file_is_refused_with_its_key(tmp_path, text, expected):
+    spec = tmp_path / "spec.toml"
+    spec.write_text(text)
+    with pytest.raises(InputError) as err:
+        campaign.load_campaign(spec)
+    assert expected in str(err.value)
+
+
+def test_the_command_refuses_bad_input_in_one_line_and_another_campaigns_folder(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[campaign]\nseed = 1\nruns = 2\n[dispersions]\nrate = 'fast'\n")
+    done = _cli(spec, "--out", tmp_path / "out")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert done.stderr == f"rocketid: {spec}: key 'rate': expected a number, got 'fast'\n"
+    assert not (tmp_path / "out").exists()
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "campaign.json").write_text('{"digest": "0123456789abcdef", "source": "a.toml"}')
+    spec.write_text("[campaign]\nseed = 1\nruns = 2\n")
+    done = _cli(spec, "--out", other)
+    assert done.returncode == 2 and "holds the results of another campaign" in done.stderr, done.stderr

@@ -16,8 +16,11 @@ launch rail alpha = omega = 0 and the pitch is held at the launch elevation; the
 carries the weight's normal component and holds the rocket until thrust exceeds the
 weight's axial component.
 
-The aerodynamics come from a callable ``aero(mach, alpha, elevator) -> (..., 4)`` giving
-(cd, cl, cm, cm_q); the total moment coefficient is cm + cm_q omega L_ref / V.
+The aerodynamics come from a table ``aero``: called as ``aero(mach, alpha, elevator) ->
+(..., 4)`` it gives (cd, cl, cm, cm_q), and ``aero.grid_data()`` with ``aero.factors`` gives
+the same to the compiled flight loop; the total moment coefficient is cm + cm_q omega L_ref / V.
+The loop (controller, servos, rail, RK4) is compiled with numba, from the same equations
+(:func:`.eom.derivatives`) and atmosphere as the identification filter.
 """
 
 from __future__ import annotations
@@ -28,8 +31,10 @@ import numpy as np
 
 from . import aero as aero_model
 from . import eom
-from .earth import R_EARTH, gravity
-from .rk4 import rk4_step
+from .atmosphere import isa_point
+from .earth import R_EARTH, gravity, gravity_point
+from .interp import interpolate_point, strides_of
+from .jit import kernel
 
 X, H, V, PHI, ALPHA, OMEGA = range(6)
 FINS = slice(6, 10)
@@ -46,8 +51,8 @@ class Motor:
     propellant_mass: float  # kg, burnt in proportion to impulse delivered
 
     def thrust_at(self, t):
-        """Return thrust (N) at time after ignition ``t`` (s)."""
-        return np.interp(t, self.time, self.thrust, left=0.0, right=0.0)
+        """Return thrust (N) at time after ignition ``t`` (s), any shape."""
+        return _over(thrust_at_point, t, self.time, self.thrust)
 
     def __post_init__(self):
         dt_seg = np.diff(self.time)
@@ -56,16 +61,9 @@ class Motor:
         object.__setattr__(self, "_cumulative", cumulative)
 
     def impulse_fraction(self, t):
-        """Return the fraction of total impulse delivered by time ``t`` (s) after ignition.
-
-        The thrust is linear on each segment, so the impulse is exact:
-        I(t) = I_i + T_i (t - t_i) + slope_i (t - t_i)² / 2.
-        """
-        tc = np.minimum(np.maximum(t, self.time[0]), self.time[-1])
-        i = np.minimum(np.searchsorted(self.time, tc, side="right") - 1, len(self._slope) - 1)
-        tau = tc - self.time[i]
-        impulse = self._cumulative[i] + self.thrust[i] * tau + 0.5 * self._slope[i] * tau**2
-        return impulse / self._cumulative[-1]
+        """Return the fraction of total impulse delivered by time ``t`` (s) after ignition, any shape
+        (see :func:`impulse_fraction_point`)."""
+        return _over(impulse_fraction_point, t, self.time, self.thrust, self._cumulative, self._slope)
 
     @property
     def burn_time(self) -> float:
@@ -105,21 +103,76 @@ class FlightSetup:
     doublet_duration: float = 0.0  # s, whole doublet (+A then -A)
 
 
-def pitch_command(setup: FlightSetup, t_ign):
-    """Return the guidance program's pitch command (rad) at time after ignition ``t_ign``."""
-    if t_ign < setup.switch_time:
-        return float(np.interp(t_ign, setup.program_time, setup.program_pitch))
-    return float(np.interp(t_ign, setup.program_after_time, setup.program_after_pitch))
+@kernel
+def _interp(t, xs, ys, left, right):
+    """numpy.interp for one point: linear between the knots, ``left``/``right`` outside them."""
+    if t < xs[0]:
+        return left
+    if t > xs[-1]:
+        return right
+    i = 0
+    while i < xs.size - 1 and xs[i + 1] <= t:
+        i += 1
+    if i == xs.size - 1 or t == xs[i]:
+        return ys[i]
+    return (ys[i + 1] - ys[i]) / (xs[i + 1] - xs[i]) * (t - xs[i]) + ys[i]
 
 
-def excitation(setup: FlightSetup, t_ign):
-    """Return the doublet excitation (rad of elevator) at time after ignition ``t_ign``."""
-    if setup.doublet_amplitude == 0.0 or setup.doublet_duration <= 0.0:
+@kernel
+def thrust_at_point(t, time, thrust):
+    """Thrust (N) at time after ignition ``t``: linear between the curve's points, zero outside it."""
+    return _interp(t, time, thrust, 0.0, 0.0)
+
+
+@kernel
+def impulse_fraction_point(t, time, thrust, cumulative, slope):
+    """Fraction of the total impulse delivered by time ``t`` after ignition. The thrust is
+    linear on each segment, so the impulse is exact: I(t) = I_i + T_i (t - t_i) + slope_i (t - t_i)² / 2."""
+    tc = min(max(t, time[0]), time[-1])
+    i = 0
+    while i < slope.size - 1 and time[i + 1] <= tc:
+        i += 1
+    tau = tc - time[i]
+    return (cumulative[i] + thrust[i] * tau + 0.5 * slope[i] * tau**2) / cumulative[-1]
+
+
+@kernel
+def _over_points(fn_id, t, time, thrust, cumulative, slope):
+    out = np.empty(t.size)
+    for i in range(t.size):
+        out[i] = thrust_at_point(t[i], time, thrust) if fn_id == 0 else impulse_fraction_point(t[i], time, thrust, cumulative,
+                                                                                                slope)
+    return out
+
+
+def _over(fn, t, *curve):
+    """Evaluate a motor point function at every element of ``t`` (any shape)."""
+    x = np.asarray(t, dtype=float)
+    full = curve + (np.zeros(1), np.zeros(1)) if len(curve) == 2 else curve
+    out = _over_points(0 if fn is thrust_at_point else 1, np.ascontiguousarray(x).reshape(-1), *full)
+    return out.reshape(x.shape) if x.shape else float(out[0])
+
+
+@kernel
+def _pitch_command(t_ign, switch_time, program_time, program_pitch, after_time, after_pitch):
+    """The guidance program's pitch command (rad) at time after ignition ``t_ign``."""
+    if t_ign < switch_time:
+        return _interp(t_ign, program_time, program_pitch, program_pitch[0], program_pitch[-1])
+    return _interp(t_ign, after_time, after_pitch, after_pitch[0], after_pitch[-1])
+
+
+@kernel
+def _excitation(t_ign, doublet_times, amplitude, duration):
+    """The doublet excitation (rad of elevator) at time after ignition ``t_ign``: +A for half
+    the doublet, then -A."""
+    if amplitude == 0.0 or duration <= 0.0:
         return 0.0
-    since = t_ign - setup.doublet_times
-    half = 0.5 * setup.doublet_duration
-    value = np.where((since >= 0) & (since < half), 1.0, 0.0) - np.where((since >= half) & (since < 2 * half), 1.0, 0.0)
-    return setup.doublet_amplitude * float(value.sum())
+    half = 0.5 * duration
+    value = 0.0
+    for start in doublet_times:
+        since = t_ign - start
+        value += (1.0 if 0.0 <= since < half else 0.0) - (1.0 if half <= since < 2 * half else 0.0)
+    return amplitude * value
 
 
 def mass_inertia(setup: FlightSetup, t_ign):
@@ -139,28 +192,106 @@ def aero_state(setup: FlightSetup, s, aero):
     return q, mach, elevator, coeffs[..., 0], coeffs[..., 1], cm
 
 
-def rhs(setup: FlightSetup, t_ign, s, command, on_rail, aero):
-    """Return ds/dt (..., 10) at time after ignition ``t_ign`` with fin commands ``command`` (4,)."""
-    thrust = setup.motor.thrust_at(t_ign)
-    mass, inertia = mass_inertia(setup, t_ign)
-    q, _, _, cd, cl, cm = aero_state(setup, s, aero)
-    lift, drag, moment = eom.loads(q, cl, cd, cm, setup.reference_area, setup.reference_length)
-    ds = np.zeros_like(s)
-    h, v = s[..., H], s[..., V]
-    r = R_EARTH + setup.site_altitude + h
-    gamma = s[..., PHI] - s[..., ALPHA]
+@kernel
+def _rates(s, t_ign, command, on_rail, c, motor_time, motor_thrust, motor_cum, motor_slope, grid, sizes, strides, flat,
+           factors, coeffs, ds):
+    """Fill ``ds`` with ds/dt (module docstring) at time after ignition ``t_ign``.
+
+    ``c`` holds the constants: dry mass, dry inertia, propellant mass, area, length, site
+    altitude, servo tau, rate and limit."""
+    dry_mass, dry_inertia, propellant, area, length, site, tau, rate, limit = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
+    thrust = thrust_at_point(t_ign, motor_time, motor_thrust)
+    mass = dry_mass + propellant * (1.0 - impulse_fraction_point(t_ign, motor_time, motor_thrust, motor_cum, motor_slope))
+    inertia = dry_inertia * mass / dry_mass
+    h, v, phi, alpha, omega = s[H], s[V], s[PHI], s[ALPHA], s[OMEGA]
+    _, _, rho, sound = isa_point(h + site)
+    q = 0.5 * rho * v**2
+    elevator = 0.25 * s[6] + 0.25 * s[7] - 0.25 * s[8] - 0.25 * s[9]  # FIN_MIX
+    x = np.empty(3)
+    x[0], x[1], x[2] = v / sound, alpha, elevator
+    interpolate_point(grid, sizes, strides, flat, x, coeffs)
+    cd, cl = coeffs[0] * factors[0], coeffs[1] * factors[1]
+    cm = aero_model.damped_moment_point(coeffs[2] * factors[2], coeffs[3] * factors[3], omega, max(v, 1e-3), length)
+    qs = q * area
+    lift, drag, moment = qs * cl, qs * cd, qs * length * cm
+    gamma = phi - alpha
+    r = R_EARTH + site + h
+    ds[:] = 0.0
     if on_rail:
-        g = gravity(h + setup.site_altitude)
-        accel = (thrust - drag) / mass - g * np.sin(gamma)
-        accel = np.where((v <= 0.0) & (accel < 0.0), 0.0, accel)
-        ds[..., H] = v * np.sin(gamma)
-        ds[..., V] = accel
+        accel = (thrust - drag) / mass - gravity_point(h + site) * np.sin(gamma)
+        if v <= 0.0 and accel < 0.0:
+            accel = 0.0
+        ds[H] = v * np.sin(gamma)
+        ds[V] = accel
     else:
-        ds[..., H:OMEGA + 1] = eom.rhs(s[..., H:OMEGA + 1], lift, drag, moment, thrust, mass, inertia, setup.site_altitude)
-    ds[..., X] = v * np.cos(gamma) * (R_EARTH + setup.site_altitude) / r
-    target = np.clip(command, -setup.servo_max, setup.servo_max)
-    ds[..., FINS] = np.clip((target - s[..., FINS]) / setup.servo_tau, -setup.servo_rate, setup.servo_rate)
-    return ds
+        ds[H], ds[V], ds[PHI], ds[ALPHA], ds[OMEGA] = eom.derivatives_point(
+            h, v, phi, alpha, omega, thrust * np.cos(alpha) - drag, lift + thrust * np.sin(alpha), moment, mass, inertia, site)
+    ds[X] = v * np.cos(gamma) * (R_EARTH + site) / r
+    for i in range(4):
+        target = min(max(command[i], -limit), limit)
+        ds[6 + i] = min(max((target - s[6 + i]) / tau, -rate), rate)
+
+
+@kernel
+def _fly_steps(k0, k1, dt, ignition, rail_length, elevation, controller_start, tick, kp, kd, switch_time, program_time,
+               program_pitch, after_time, after_pitch, doublet_times, amplitude, duration, fin_offsets, c, motor_time,
+               motor_thrust, motor_cum, motor_slope, grid, sizes, flat, factors, s, command, carry, states, rail):
+    """Take steps k0..k1-1 of :func:`fly` (state ``s``, fin ``command`` and ``carry`` = [on rail,
+    liftoff, rail exit, next controller tick, samples kept, landed] updated in place).
+    Return True when the flight has ended (landed, or the last step)."""
+    strides = strides_of(sizes)
+    coeffs = np.empty(flat.shape[1])
+    k1_, k2, k3, k4, y = np.empty(10), np.empty(10), np.empty(10), np.empty(10), np.empty(10)
+    n_max = states.shape[0]
+    for k in range(k0, k1):
+        on_rail = carry[0] != 0.0
+        t = k * dt
+        t_ign = t - ignition
+        states[k] = s
+        if on_rail and np.hypot(s[X], s[H]) >= rail_length:
+            on_rail = False
+            carry[0] = 0.0
+            carry[2] = t
+        if np.isnan(carry[1]) and s[V] > 0.0:
+            carry[1] = t - dt
+        if not on_rail and s[H] < 0.0:
+            carry[5] = 1.0
+            carry[4] = k + 1
+            rail[k] = on_rail
+            return True
+        if not on_rail and t_ign >= carry[3] - 1e-12:
+            error = s[PHI] - _pitch_command(t_ign, switch_time, program_time, program_pitch, after_time, after_pitch)
+            de = kp * error + kd * s[OMEGA] + _excitation(t_ign, doublet_times, amplitude, duration)
+            for i in range(4):
+                command[i] = de * FIN_SIGN[i] + fin_offsets[i]
+            carry[3] += tick * max(1.0, np.floor((t_ign - carry[3]) / tick) + 1)
+        rail[k] = on_rail
+        carry[4] = k + 1
+        if k == n_max - 1:
+            return True
+        # one RK4 step (the stages of core.rk4)
+        _rates(s, t_ign, command, on_rail, c, motor_time, motor_thrust, motor_cum, motor_slope, grid, sizes, strides, flat,
+               factors, coeffs, k1_)
+        for j in range(10):
+            y[j] = s[j] + (0.5 * dt) * k1_[j]
+        _rates(y, t_ign + 0.5 * dt, command, on_rail, c, motor_time, motor_thrust, motor_cum, motor_slope, grid, sizes, strides,
+               flat, factors, coeffs, k2)
+        for j in range(10):
+            y[j] = s[j] + (0.5 * dt) * k2[j]
+        _rates(y, t_ign + 0.5 * dt, command, on_rail, c, motor_time, motor_thrust, motor_cum, motor_slope, grid, sizes, strides,
+               flat, factors, coeffs, k3)
+        for j in range(10):
+            y[j] = s[j] + dt * k3[j]
+        _rates(y, t_ign + dt, command, on_rail, c, motor_time, motor_thrust, motor_cum, motor_slope, grid, sizes, strides,
+               flat, factors, coeffs, k4)
+        for j in range(10):
+            s[j] = s[j] + (dt / 6.0) * (k1_[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if on_rail:
+            s[ALPHA] = 0.0
+            s[OMEGA] = 0.0
+            s[PHI] = elevation
+            s[V] = max(s[V], 0.0)
+    return False
 
 
 @dataclass
@@ -176,68 +307,54 @@ class Trajectory:
     landed: bool
 
 
+CHUNK = 2000  # steps per compiled call between progress reports
+
+
 def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
     """Integrate the flight with fixed-step RK4 of step ``dt`` (s) from the pad to landing.
 
     The log starts at t = 0 with the rocket on the pad; ignition is at
     ``setup.ignition_time``. Integration stops when the rocket is back at the launch
-    altitude, or at ``end_time`` (default ``setup.max_time``). ``progress(fraction)`` is
-    called now and then.
+    altitude, or at ``end_time`` (default ``setup.max_time``). ``aero`` is the truth table
+    (``grid_data()`` and ``factors``: a ``ScaledTable``); ``progress(fraction, text)`` is
+    called now and then. The loop is compiled (:func:`_fly_steps`).
     """
     t_end = setup.max_time if end_time is None else end_time
     n_max = int(np.ceil(t_end / dt - 1e-9)) + 1
     states = np.empty((n_max, 10))
-    rail = np.empty(n_max, dtype=bool)
+    rail = np.empty(n_max, dtype=np.bool_)
     s = np.zeros(10)
     s[PHI] = setup.elevation
-    s[FINS] = 0.0
     command = np.array(setup.fin_offsets, dtype=float)
-    next_tick = setup.controller_start
-    tick = 1.0 / setup.controller_rate_hz
-    on_rail = True
-    liftoff = rail_exit = np.nan
-    landed = False
-    n = 0
-    for k in range(n_max):
-        t = k * dt
-        t_ign = t - setup.ignition_time
-        states[k] = s
-        if on_rail and np.hypot(s[X], s[H]) >= setup.rail_length:
-            on_rail = False
-            rail_exit = t
-        if np.isnan(liftoff) and s[V] > 0.0:
-            liftoff = t - dt
-        if not on_rail and s[H] < 0.0:
-            landed = True
-            n = k + 1
-            rail[k] = on_rail
+    carry = np.array([1.0, np.nan, np.nan, setup.controller_start, 0.0, 0.0])
+    m = setup.motor
+    c = np.array([setup.dry_mass, setup.dry_inertia, m.propellant_mass, setup.reference_area, setup.reference_length,
+                  setup.site_altitude, setup.servo_tau, setup.servo_rate, setup.servo_max])
+    grid, sizes, flat = aero.grid_data()
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    for k0 in range(0, n_max, CHUNK):
+        ended = _fly_steps(k0, min(n_max, k0 + CHUNK), float(dt), float(setup.ignition_time), float(setup.rail_length),
+                           float(setup.elevation), float(setup.controller_start), 1.0 / setup.controller_rate_hz,
+                           float(setup.kp), float(setup.kd), float(setup.switch_time), f64(setup.program_time),
+                           f64(setup.program_pitch), f64(setup.program_after_time), f64(setup.program_after_pitch),
+                           f64(setup.doublet_times), float(setup.doublet_amplitude), float(setup.doublet_duration),
+                           f64(setup.fin_offsets), c, f64(m.time), f64(m.thrust), m._cumulative, m._slope, grid, sizes, flat,
+                           f64(aero.factors), s, command, carry, states, rail)
+        if progress is not None:
+            k = int(carry[4]) - 1
+            progress(min(k * dt / t_end, 1.0), f"t = {k * dt:.0f} s of flight, altitude {states[k, H]:.0f} m")
+        if ended:
             break
-        if not on_rail and t_ign >= next_tick - 1e-12:
-            error = s[PHI] - pitch_command(setup, t_ign)
-            de = setup.kp * error + setup.kd * s[OMEGA] + excitation(setup, t_ign)
-            command = de * FIN_SIGN + setup.fin_offsets
-            next_tick += tick * max(1, np.floor((t_ign - next_tick) / tick) + 1)
-        rail[k] = on_rail
-        n = k + 1
-        if k == n_max - 1:
-            break
-        s = rk4_step(lambda tt, ss: rhs(setup, tt - setup.ignition_time, ss, command, on_rail, aero), t, s, dt)
-        if on_rail:
-            s[ALPHA] = 0.0
-            s[OMEGA] = 0.0
-            s[PHI] = setup.elevation
-            s[V] = max(s[V], 0.0)
-        if progress is not None and k % 200 == 0:
-            progress(min(t / t_end, 1.0), f"t = {t:.0f} s of flight, altitude {s[H]:.0f} m")
+    n = int(carry[4])
     burnout = setup.ignition_time + setup.motor.burn_time
     return Trajectory(
         time=np.arange(n) * dt,
         state=states[:n].copy(),
         on_rail=rail[:n].copy(),
-        liftoff_time=float(liftoff),
-        rail_exit_time=float(rail_exit),
+        liftoff_time=float(carry[1]),
+        rail_exit_time=float(carry[2]),
         burnout_time=float(burnout),
-        landed=landed,
+        landed=bool(carry[5]),
     )
 
 

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import flight, sensors
+from ..core.interp import grid_data
 from ..errors import UsageError, VehicleError
 from ..tables import write_table
 from ..vehicle import SENSOR_CHANNELS, TRUTH_KEYS, Vehicle
@@ -50,6 +51,10 @@ class ScaledTable:
 
     def __call__(self, mach, alpha, elevator):
         return self.table(mach, alpha, elevator) * self.factors
+
+    def grid_data(self):
+        """The table for the simulator's compiled loop (the factors apply after interpolating)."""
+        return grid_data(self.table.axes, self.table.values)
 
 
 def flight_setup(vehicle: Vehicle, excitation: bool | None = None) -> flight.FlightSetup:

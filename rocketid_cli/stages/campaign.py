@@ -402,10 +402,11 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
             vehicle = client.scatter(campaign.vehicle, broadcast=True)
             futures = {client.submit(run_case, c, vehicle, campaign.identify, campaign.tuning_text, columns, artefacts,
                                      key=f"rocketid-case-{campaign.digest[:12]}-{c['case']:06d}", pure=False): c for c in todo}
-            for n, future in enumerate(as_completed(futures), start=1):
-                case = futures[future]
+            for n, future in enumerate(as_completed(list(futures)), start=1):
+                case = futures.pop(future)
                 try:
                     out = future.result()
+                    future.release()  # the row (and any artefacts) need not stay in the cluster's memory
                 except Exception as exc:  # noqa: BLE001 -- a worker lost mid-case (killed, out of memory)
                     out = {"row": {**_blank_row(columns, case), "status": "failed",
                                    "error": f"the case's worker failed: {type(exc).__name__}: {exc}"}, "files": {}}

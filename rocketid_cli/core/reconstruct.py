@@ -23,7 +23,6 @@ import numpy as np
 
 from . import eom
 from .atmosphere import isa
-from .earth import R_EARTH, gravity
 from .rk4 import rk4_step
 
 
@@ -50,11 +49,7 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
             gamma = x[2]
             alpha = 0.0 if pitch is None else float(np.interp(tt, t, pitch)) - gamma
             cl, cd, _ = coeffs(tt, v / sound, alpha, de, 0.0, v)
-            lift, drag = q * S * cl, q * S * cd
-            g = gravity(h + site)
-            r = R_EARTH + site + h
-            return np.array([v * np.sin(gamma), -drag / m - g * np.sin(gamma),
-                             lift / (m * v) - (g / v - v / r) * np.cos(gamma)])
+            return np.array(eom.point_mass(h, v, gamma, q * S * cl, q * S * cd, m, site))
         cl, cd, cm = coeffs(tt, v / sound, x[3], de, x[4], v)
         lift, drag, moment = eom.loads(q, cl, cd, cm, S, L)
         xx = x.copy()

@@ -39,12 +39,15 @@ def test_simulate_twice_gives_identical_files_with_every_contract_column(tmp_pat
         assert col in names, col
 
 
-def test_simulate_prints_a_summary_and_plain_progress_off_a_terminal(tmp_path):
+def test_simulate_prints_a_summary_and_no_bar_off_a_terminal(tmp_path):
+    # The compiled flight takes well under the second after which plain progress lines start
+    # (tests/unit/test_progress.py has the lines themselves).
     r = run("simulate", "--seed", 1, "-o", tmp_path / "f.parquet")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"wrote {tmp_path / 'f.parquet'}: ")
     assert "apogee" in r.stdout
-    assert "simulate: done" in r.stderr and "\x1b[" not in r.stderr
+    assert "\x1b[" not in r.stderr, r.stderr
+    assert r.stderr == "" or r.stderr.endswith("simulate: done\n"), r.stderr  # lines only when it took over a second
 
 
 @pytest.mark.parametrize(

@@ -3,8 +3,10 @@
 Robustness beyond the paper: a missing reading skips that channel's update; a reading
 whose normalised innovation |y_i| / sqrt(S_ii) alone exceeds the gate is rejected (and
 counted) once the filter has run for ``gate_after`` seconds, while several channels out of
-the gate together are taken (a manoeuvre, not a spike), as is a channel out of the gate for
-longer than ``gate_release``; covariance repairs are recorded; a
+the gate together are taken (a manoeuvre, not a spike), as is a channel rejected at the
+previous sample (a spike is one sample; readings that stay out are the vehicle, seen first
+by one sensor, as a 100 Hz accelerometer sees the guidance switch before the gyro does);
+``gate_release`` > 0 keeps a channel out for that long instead; covariance repairs are recorded; a
 non-finite state, or a normalised innovation squared (NIS / m) whose 2 s running mean stays
 above ``divergence_nis`` for ``divergence_time`` seconds, stops the run as diverged.
 """
@@ -27,7 +29,7 @@ class FilterSettings:
     max_substep: float = 0.01  # s, RK4 substep of the process model
     gate: float = 5.0  # sigma, per-channel innovation gate
     gate_after: float = 5.0  # s of filtering before the gate is applied
-    gate_release: float = 1.0  # s: a channel rejected this long without a break is taken again (a model error, not a spike)
+    gate_release: float = 0.0  # s a channel stays out of the gate before it is taken again (0: from the next sample)
     divergence_nis: float = 25.0  # mean NIS per channel over 2 s that counts as diverged
     divergence_time: float = 2.0  # s it must last
 

@@ -185,6 +185,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             "process_noise_per_sqrt_s": dict(zip(layout.names, q)),
             "sigma_points": {"alpha": settings.alpha, "beta": settings.beta, "kappa": settings.kappa},
             "gate_sigma": settings.gate,
+            "gate_release_s": settings.gate_release,
             "max_substep": settings.max_substep,
             "initial_state": dict(zip(layout.names, x0.tolist())),
             "initial_speed_from": "velocity channel" if present(sub, "velocity") else ("boost reconstruction" if boost else "altitude fit"),

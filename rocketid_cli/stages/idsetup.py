@@ -55,7 +55,7 @@ def load_tuning(path) -> dict:
         raise InputError("tuning file not found", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
-    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "max_substep", "divergence_nis"),
+    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis"),
                "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
     for section, table in data.items():
         if section not in allowed:

@@ -3,7 +3,7 @@
     python benchmarks/campaign_scale.py [--runs 1000] [--small 40] [--spec FILE]
 
 Runs the campaign file (default ``benchmarks/campaigns/rate_excitation.toml``) cut to
-``--small`` runs on a local cluster with 1 and then 2 worker processes, and then with all
+``--small`` runs (0: skip this part) on a local cluster with 1 and then 2 worker processes, and then with all
 its ``--runs`` runs on one worker per core (into ``--out`` if given), each into a fresh
 folder, as new processes.
 Prints the wall times, the speed-up and the time per case.
@@ -46,9 +46,10 @@ def main():
     text = args.spec.read_text()
     cores = os.cpu_count() or 1
     with tempfile.TemporaryDirectory() as d:
-        one, _ = _campaign(text, d, args.small, 1)
-        two, _ = _campaign(text, d, args.small, 2)
-        print(f"{args.small} runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s, speed-up {one / two:.2f}x")
+        if args.small:
+            one, _ = _campaign(text, d, args.small, 1)
+            two, _ = _campaign(text, d, args.small, 2)
+            print(f"{args.small} runs: 1 worker {one:.1f} s, 2 workers {two:.1f} s, speed-up {one / two:.2f}x")
         if args.runs:
             wall, said = _campaign(text, d, args.runs, cores, args.out)
             print(f"{args.runs} runs on {cores} workers: {wall:.0f} s ({wall / 60:.1f} min), {wall / args.runs:.2f} s a case")

@@ -343,8 +343,8 @@ def _write_row(out_dir: Path, row: dict, columns: dict, campaign: Campaign):
     atomic_write(_part_path(out_dir, row["case"]), lambda tmp: pq.write_table(table, tmp))
 
 
-def _check_out_dir(out_dir: Path, campaign: Campaign, n_cases: int):
-    """Claim DIR for this campaign, or refuse a DIR that holds another campaign's results."""
+def _check_out_dir(out_dir: Path, campaign: Campaign) -> bool:
+    """Refuse a DIR that holds another campaign's results; return True if DIR is this campaign's."""
     record_path = out_dir / "campaign.json"
     if record_path.exists():
         try:
@@ -354,9 +354,15 @@ def _check_out_dir(out_dir: Path, campaign: Campaign, n_cases: int):
         if record.get("digest") != campaign.digest:
             raise UsageError(f"--out {out_dir} holds the results of another campaign ({record.get('source')}, digest "
                              f"{str(record.get('digest'))[:12]}); this campaign's digest is {campaign.digest[:12]}: use another --out")
-        return
+        return True
     if out_dir.exists() and any(out_dir.iterdir()):
         raise UsageError(f"--out {out_dir} is not empty and holds no campaign.json; use an empty or new folder")
+    return False
+
+
+def _claim_out_dir(out_dir: Path, campaign: Campaign, n_cases: int):
+    """Write DIR/campaign.json: DIR now holds this campaign's results."""
+    record_path = out_dir / "campaign.json"
     record = {"source": campaign.source, "digest": campaign.digest, "cases": n_cases, "created_by": f"rocketid {__version__}"}
     atomic_write(record_path, lambda tmp: Path(tmp).write_text(json.dumps(record, indent=1) + "\n", encoding="utf-8"))
 
@@ -374,7 +380,7 @@ def _client(scheduler, workers):
         warnings.simplefilter("ignore")  # distributed's start-up notes (ports, dashboards) are not the user's business
         if scheduler:
             try:
-                return Client(scheduler, timeout="20s"), None
+                return Client(scheduler, timeout="10s"), None
             except (OSError, TimeoutError) as exc:
                 raise UsageError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({exc})") from None
         n = workers or os.cpu_count() or 1
@@ -388,7 +394,7 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
     campaign = load_campaign(spec_path)
     out_dir = Path(out_dir)
     cases = campaign.cases()
-    _check_out_dir(out_dir, campaign, len(cases))
+    claimed = _check_out_dir(out_dir, campaign)
     done = done_cases(out_dir)
     todo = [c for c in cases if c["case"] not in done]
     columns = result_columns(campaign)
@@ -399,6 +405,8 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
 
         client, cluster = _client(scheduler, workers)
         try:
+            if not claimed:  # only once the cluster answers: a refused start leaves no folder behind
+                _claim_out_dir(out_dir, campaign, len(cases))
             vehicle = client.scatter(campaign.vehicle, broadcast=True)
             futures = {client.submit(run_case, c, vehicle, campaign.identify, campaign.tuning_text, columns, artefacts,
                                      key=f"rocketid-case-{campaign.digest[:12]}-{c['case']:06d}", pure=False): c for c in todo}

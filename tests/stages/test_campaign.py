@@ -162,3 +162,57 @@ def test_the_command_refuses_bad_input_in_one_line_and_another_campaigns_folder(
     spec.write_text("[campaign]\nseed = 1\nruns = 2\n")
     done = _cli(spec, "--out", other)
     assert done.returncode == 2 and "holds the results of another campaign" in done.stderr, done.stderr
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_the_same_campaign_runs_unchanged_on_an_existing_cluster(twenty, tmp_path):
+    # A separately started scheduler and two worker processes, as on a real cluster; the
+    # rows are those of the local run, case for case.
+    import socket
+
+    spec, out, _ = twenty
+    small = tmp_path / "spec.toml"
+    small.write_text(SPEC.replace("runs = 20", "runs = 4"))
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    dask = [sys.executable, "-m", "dask"]
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    scheduler = subprocess.Popen(dask + ["scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"], **quiet)
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        worker = subprocess.Popen(dask + ["worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"], **quiet)
+        done = _cli(small, "--out", tmp_path / "remote", "--scheduler", address)
+        assert done.returncode == 0, done.stderr
+        remote = _stable(tmp_path / "remote")
+        local = _stable(out)
+        assert len(remote) == 4
+        # the first four cases of a 4-run and a 20-run campaign of the same seed are the same cases
+        pd.testing.assert_frame_equal(remote, local.iloc[:4].reset_index(drop=True))
+    finally:
+        for proc in (worker, scheduler):
+            if proc is not None:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path):
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[campaign]\nseed = 1\nruns = 1\n")
+    done = _cli(spec, "--out", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{_free_port()}")
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.startswith("rocketid: --scheduler tcp://127.0.0.1:") and done.stderr.count("\n") == 1, done.stderr
+    assert not (tmp_path / "out").exists()

@@ -110,8 +110,10 @@ def _dispersion(source, name, value, check) -> Dispersion:
             _fail(source, f"key '{name}': expected a value, a list, or {{min = ..., max = ...}}, got keys {sorted(value)}")
         low, high = value["min"], value["max"]
         for v in (low, high):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or (problem := check(v)):
-                _fail(source, f"key '{name}': {problem if not isinstance(v, bool) and isinstance(v, (int, float)) else 'expected numbers for min and max'}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                _fail(source, f"key '{name}': expected numbers for min and max, got {v!r}")
+            if problem := check(v):
+                _fail(source, f"key '{name}': {problem}, got {v!r}")
         if not low <= high:
             _fail(source, f"key '{name}': expected min <= max, got {low} and {high}")
         return Dispersion(name, "range", (float(low), float(high)))

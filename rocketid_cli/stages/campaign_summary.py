@@ -32,6 +32,11 @@ def _stats(group) -> dict:
     return out
 
 
+def _label(value) -> str:
+    """A dispersion's value as the campaign file writes it (true/false, numbers in %g)."""
+    return str(value).lower() if isinstance(value, bool) else f"{value:g}"
+
+
 def groups(frame, d):
     """Yield (label, value for plotting, rows) for each value (a list) or quantile bin (a range) of dispersion ``d``."""
     col = frame[d.column]
@@ -39,7 +44,7 @@ def groups(frame, d):
         for value in d.values:
             rows = frame[col == value]
             if len(rows):
-                yield (str(value).lower() if isinstance(value, bool) else f"{value:g}"), value, rows
+                yield _label(value), value, rows
         return
     edges = np.unique(np.quantile(col.to_numpy(dtype=float), np.linspace(0, 1, BINS + 1)))
     if edges.size < 2:
@@ -64,7 +69,7 @@ def summarise(campaign, frame) -> dict:
         "models": {str(k): int(v) for k, v in ok["model"].value_counts().sort_index().items()},
         "wall_time_median_s": float(frame["wall_time_s"].median()),
         "fixed": [(d.name, d.values[0]) for d in fixed],
-        "dispersions": [{"name": d.name, "kind": d.kind, "values": list(d.values),
+        "dispersions": [{"name": d.name, "kind": d.kind, "values": [_label(v) for v in d.values] if d.kind == "choice" else list(d.values),
                          "rows": [{"label": label, **_stats(rows)} for label, _, rows in groups(frame, d)]} for d in varied],
         "failures": [{"case": int(r.case), "error": r.error} for r in frame[frame["status"] != "ok"].itertuples()],
         "identify": campaign.identify, "metrics": METRICS,

@@ -88,14 +88,14 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     limits = np.array([settings.max_substep, settings.gate, settings.gate_after, settings.gate_release,
                        settings.divergence_nis, settings.divergence_time])
     t = np.ascontiguousarray(t, dtype=float)
+    inputs = [np.ascontiguousarray(a, dtype=float) for a in (Z, elevator, mass)]
+    noise = [np.ascontiguousarray(a, dtype=float) for a in (Q_rate, R_diag)]
     status, value, why = _OK, 0.0, ""
     for k0 in range(0, K, CHUNK):
         try:
             status, value = _run_steps(
-                k0, min(K, k0 + CHUNK), t, np.ascontiguousarray(Z, dtype=float), np.ascontiguousarray(elevator, dtype=float),
-                np.ascontiguousarray(mass, dtype=float), x, P, np.ascontiguousarray(Q_rate, dtype=float),
-                np.ascontiguousarray(R_diag, dtype=float), w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index, *model,
-                xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry)
+                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index,
+                *model, xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry)
         except np.linalg.LinAlgError as exc:  # the innovation covariance became singular
             status, why = _BROKE_DOWN, str(exc)
         if status != _OK:

@@ -52,7 +52,7 @@ class Motor:
 
     def thrust_at(self, t):
         """Return thrust (N) at time after ignition ``t`` (s), any shape."""
-        return _over(thrust_at_point, t, self.time, self.thrust)
+        return _over(_thrust_at_points, t, self.time, self.thrust)
 
     def __post_init__(self):
         dt_seg = np.diff(self.time)
@@ -63,7 +63,7 @@ class Motor:
     def impulse_fraction(self, t):
         """Return the fraction of total impulse delivered by time ``t`` (s) after ignition, any shape
         (see :func:`impulse_fraction_point`)."""
-        return _over(impulse_fraction_point, t, self.time, self.thrust, self._cumulative, self._slope)
+        return _over(_impulse_fraction_points, t, self.time, self.thrust, self._cumulative, self._slope)
 
     @property
     def burn_time(self) -> float:
@@ -137,19 +137,25 @@ def impulse_fraction_point(t, time, thrust, cumulative, slope):
 
 
 @kernel
-def _over_points(fn_id, t, time, thrust, cumulative, slope):
+def _thrust_at_points(t, time, thrust):
     out = np.empty(t.size)
     for i in range(t.size):
-        out[i] = thrust_at_point(t[i], time, thrust) if fn_id == 0 else impulse_fraction_point(t[i], time, thrust, cumulative,
-                                                                                                slope)
+        out[i] = thrust_at_point(t[i], time, thrust)
     return out
 
 
-def _over(fn, t, *curve):
-    """Evaluate a motor point function at every element of ``t`` (any shape)."""
+@kernel
+def _impulse_fraction_points(t, time, thrust, cumulative, slope):
+    out = np.empty(t.size)
+    for i in range(t.size):
+        out[i] = impulse_fraction_point(t[i], time, thrust, cumulative, slope)
+    return out
+
+
+def _over(points_kernel, t, *curve):
+    """Evaluate a motor kernel at every element of ``t`` (any shape; a float for a float)."""
     x = np.asarray(t, dtype=float)
-    full = curve + (np.zeros(1), np.zeros(1)) if len(curve) == 2 else curve
-    out = _over_points(0 if fn is thrust_at_point else 1, np.ascontiguousarray(x).reshape(-1), *full)
+    out = points_kernel(np.ascontiguousarray(x).reshape(-1), *curve)
     return out.reshape(x.shape) if x.shape else float(out[0])
 
 

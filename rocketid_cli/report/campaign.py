@@ -13,6 +13,7 @@ import numpy as np
 from .. import __version__
 from ..tables import atomic_write
 from .figures import STYLE, plt
+from ..stages.campaign_summary import finite_quantile
 from .render import _env, _svg
 
 DOTS = "#1f77b4"
@@ -34,7 +35,7 @@ def _against(frame, d, groups, metrics):
             if d.kind == "range":
                 ax.plot(ok[d.column], ok[col], "o", ms=3, alpha=0.35, color=DOTS, label="case")
             xm = [float(i) if categorical else float(x) for i, (_, x, _) in enumerate(stats)]
-            ym = [float(np.nanmedian(rows[col].to_numpy(dtype=float))) if len(rows) else np.nan for _, _, rows in stats]
+            ym = [finite_quantile(rows[col], 0.5) for _, _, rows in stats]
             ax.plot(xm, ym, "-s", color="#d62728", ms=4, label="median")
             if categorical:
                 ax.set_xticks(xm, [name for name, _, _ in stats])
@@ -54,8 +55,8 @@ def _rate_claim(frame):
             for (exc, rows), color in zip(split, LINES):
                 if not len(rows):
                     continue
-                med = rows.groupby("rate")[f"err_{p}_pct"].apply(lambda s: float(np.nanmedian(np.abs(s))))
-                q90 = rows.groupby("rate")[f"err_{p}_pct"].apply(lambda s: float(np.nanpercentile(np.abs(s), 90)))
+                med = rows.groupby("rate")[f"err_{p}_pct"].apply(lambda s: finite_quantile(np.abs(s), 0.5))
+                q90 = rows.groupby("rate")[f"err_{p}_pct"].apply(lambda s: finite_quantile(np.abs(s), 0.9))
                 name = "" if exc is None else ("excited" if exc else "not excited")
                 ax.plot(med.index, med.to_numpy(), "-o", color=color, label=f"median {name}".strip())
                 ax.plot(q90.index, q90.to_numpy(), ":", color=color, label=f"90th percentile {name}".strip())

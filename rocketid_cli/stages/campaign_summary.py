@@ -25,11 +25,15 @@ def _stats(group) -> dict:
     out = {"n": int(len(group)), "failed": int((group["status"] != "ok").sum()),
            "converged_pct": float(100 * np.isfinite(ok["converged_at"]).mean()) if len(ok) else float("nan")}
     for col, _ in METRICS:
-        v = ok[col].to_numpy(dtype=float)
-        v = v[np.isfinite(v)]
-        out[col] = {"median": float(np.median(v)) if v.size else float("nan"),
-                    "p90": float(np.percentile(v, 90)) if v.size else float("nan")}
+        out[col] = {"median": finite_quantile(ok[col], 0.5), "p90": finite_quantile(ok[col], 0.9)}
     return out
+
+
+def finite_quantile(values, q) -> float:
+    """The q-quantile of the finite values, NaN when there is none (a drag-only case has no cl_delta_e)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(np.quantile(v, q)) if v.size else float("nan")
 
 
 def _label(value) -> str:

@@ -216,3 +216,21 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path):
     assert done.returncode == 2, done.stderr
     assert done.stderr.startswith("rocketid: --scheduler tcp://127.0.0.1:") and done.stderr.count("\n") == 1, done.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_per_run_artefacts_only_when_asked(twenty, tmp_path):
+    from rocketid_cli.tables import read_table
+
+    _, out, _ = twenty
+    assert not (out / "runs").exists()  # the 20-run campaign did not ask
+    spec = tmp_path / "spec.toml"
+    spec.write_text("[campaign]\nseed = 5\nruns = 2\n[dispersions]\nrate = 20\n")
+    done = _cli(spec, "--out", tmp_path / "out", "--workers", 1, "--artefacts", "-q")
+    assert done.returncode == 0, done.stderr
+    for case in (0, 1):
+        folder = tmp_path / "out" / "runs" / f"case-{case:06d}"
+        telemetry, tmeta = read_table(folder / "telemetry.parquet", "telemetry")
+        ident, imeta = read_table(folder / "identification.parquet", "identification")
+        assert tmeta["settings"]["rate_hz"] == 20 and len(telemetry) > 100 and imeta["window"]["steps"] == len(ident)
+        row = campaign.read_results(tmp_path / "out").iloc[case]
+        assert row["est_cd0"] == imeta["parameters"]["cd0"]["value"]

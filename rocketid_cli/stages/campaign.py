@@ -397,6 +397,8 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
     out_dir = Path(out_dir)
     cases = campaign.cases()
     claimed = _check_out_dir(out_dir, campaign)
+    for stale in (out_dir / "results").glob(".case-*.tmp"):  # a row being written when a run was killed
+        stale.unlink()
     done = done_cases(out_dir)
     todo = [c for c in cases if c["case"] not in done]
     columns = result_columns(campaign)

@@ -17,8 +17,8 @@ from ..core.atmosphere import isa
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
 from .common import present, resolve_vehicle
-from .idsetup import (BIAS_PRIOR, BIAS_WALK, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
-                      UNITS, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
+from .idsetup import (BIAS_PRIOR, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
+                      UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
                       load_tuning, pad_biases, table_priors)
 
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
@@ -150,8 +150,14 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
                             R_diag, settings, progress, keep_covariance=smooth)
     if result.diverged_at is not None:
+        hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
+        reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
+        if reversals > FAST_ELEVATOR:
+            hint = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
+                    f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval; "
+                    "log it faster, or end the window (--end) before the excitation")
         raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
-                         "(check the window, the channels' units and signs, or give measurement noise in --tuning)", file=telemetry_path)
+                         f"({hint})", file=telemetry_path)
     for ch, count in result.rejected.items():
         if count:
             warnings.append(f"{count} {ch} readings failed the {settings.gate:g}-sigma innovation gate and were not used")

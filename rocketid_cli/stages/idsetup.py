@@ -44,6 +44,23 @@ def mad_noise(y, floor):
     return max(1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0), floor)
 
 
+FAST_ELEVATOR = 0.10  # fraction of samples at which the elevator reverses beyond its noise: faster than the log resolves
+
+
+def elevator_reversals(elevator) -> float:
+    """Return the fraction of samples at which the elevator reverses direction by more than
+    five times its noise on both sides: a doublet shorter than two samples shows as a zigzag
+    (16 % of the default excited flight's samples at 10 Hz, 4 % at 20 Hz, under 1 % unexcited)."""
+    de = np.asarray(elevator, dtype=float)
+    de = de[np.isfinite(de)]
+    if de.size < 4:
+        return 0.0
+    d = np.diff(de)
+    big = 5.0 * mad_noise(de, 1e-6)
+    zig = (np.sign(d[1:]) != np.sign(d[:-1])) & (np.abs(d[1:]) > big) & (np.abs(d[:-1]) > big)
+    return float(zig.mean())
+
+
 def load_tuning(path) -> dict:
     """Read a tuning TOML: [noise], [prior.<name>], [process], [filter]."""
     if path is None:

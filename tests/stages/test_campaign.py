@@ -107,10 +107,11 @@ def test_a_killed_campaign_resumes_to_the_same_dataset(twenty, tmp_path):
     proc.wait()
     n_before = len(list((killed / "results").glob("case-*.parquet")))
     assert 3 <= n_before < 20, f"expected the kill halfway, with 3 to 19 cases done, got {n_before}"
-    assert not list((killed / "results").glob(".*")), "a killed campaign left a half-written part file"
+    # a row being written at the kill may leave its temporary file (never a half-written part)
     done = _cli(spec, "--out", killed, "--workers", 2)
     assert done.returncode == 0, done.stderr
     assert f"{20 - n_before} run now, {n_before} already done" in done.stdout
+    assert not list((killed / "results").glob(".*")), "the rerun left a killed run's temporary file"
     pd.testing.assert_frame_equal(_stable(killed), _stable(out))
 
 

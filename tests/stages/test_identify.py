@@ -155,3 +155,25 @@ def test_no_vehicle_is_refused(flight, tmp_path):
                 {"burnout_time": meta["burnout_time"]})
     with pytest.raises(InputError, match="no vehicle: pass --vehicle"):
         stage.identify(tmp_path / "anon.parquet")
+
+
+def test_an_elevator_faster_than_the_log_is_named_when_the_filter_diverges(tmp_path):
+    # 0.25 s doublets logged at 10 Hz (found by a campaign): the held elevator cannot follow
+    # them and the filter diverges; the message says why and what to do.
+    path = tmp_path / "f.parquet"
+    sim.run(path, default_vehicle(), [], seed=5, rate_hz=10.0, excitation=True)
+    with pytest.raises(WorkFailed) as err:
+        stage.identify(path)
+    assert "the elevator reverses within two samples" in str(err.value)
+    assert "faster than this 10 Hz log resolves" in str(err.value)
+
+
+def test_elevator_reversals_count_zigzags_beyond_the_noise():
+    from rocketid_cli.stages.idsetup import elevator_reversals
+
+    rng = np.random.default_rng(1)
+    smooth = 0.02 * np.sin(np.linspace(0, 6, 400)) + rng.normal(0, 0.001, 400)
+    zigzag = smooth + 0.05 * np.resize([1.0, -1.0], 400) * (np.arange(400) % 40 < 8)
+    assert elevator_reversals(smooth) < 0.01
+    assert 0.15 < elevator_reversals(zigzag) < 0.25
+    assert elevator_reversals(np.full(3, np.nan)) == 0.0

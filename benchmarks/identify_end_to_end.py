@@ -60,16 +60,17 @@ def filterpy_filtering(log, identified):
     """Return the seconds filterpy's UKF takes over identify's window (filtering only)."""
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-    from rocketid_cli.core import idmodels
+    from rocketid_cli.core import filter as ukf_filter, idmodels
 
     layout, airframe, t, Z, de, mass, x0, P0, Q_rate, R, channels, sp, n_sub = _filterpy_case(log, identified)
+    held = ukf_filter.held_elevator(de)  # identify's default hold, as the benchmark runs it
     n = x0.size
     state = {"k": 0}
     points = MerweScaledSigmaPoints(n, alpha=sp["alpha"], beta=sp["beta"], kappa=sp["kappa"])
     dt = float(np.median(np.diff(t)))
     f = UnscentedKalmanFilter(
         n, len(channels), dt, points=points,
-        fx=lambda x, dt: idmodels.propagate(layout, x[None], dt, n_sub, de[state["k"] - 1], mass[state["k"] - 1], airframe)[0],
+        fx=lambda x, dt: idmodels.propagate(layout, x[None], dt, n_sub, held[state["k"] - 1], mass[state["k"] - 1], airframe)[0],
         hx=lambda x: idmodels.measure(layout, x[None], channels, de[state["k"]], mass[state["k"]], airframe)[0],
     )
     f.x, f.P, f.R = x0.copy(), P0.copy(), R

@@ -71,14 +71,15 @@ def reference(layout, airframe, t, Z, de, mass, x0, P0, Q, R):
     """filterpy's UnscentedKalmanFilter with the same sigma points, noise and model."""
     from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-    from rocketid_cli.core import idmodels
+    from rocketid_cli.core import filter as ukf_filter, idmodels
 
     dt = float(t[1] - t[0])
+    held = ukf_filter.held_elevator(de)  # the elevator over each interval, as the filter holds it
     state = {"k": 0}
     points = MerweScaledSigmaPoints(12, alpha=1.0, beta=2.0, kappa=0.0)
     f = UnscentedKalmanFilter(
         12, len(CHANNELS), dt, points=points,
-        fx=lambda x, dt: idmodels.propagate(layout, x[None], dt, N_SUB, de[state["k"] - 1], mass[state["k"] - 1], airframe)[0],
+        fx=lambda x, dt: idmodels.propagate(layout, x[None], dt, N_SUB, held[state["k"] - 1], mass[state["k"] - 1], airframe)[0],
         hx=lambda x: idmodels.measure(layout, x[None], CHANNELS, de[state["k"]], mass[state["k"]], airframe)[0],
     )
     f.x, f.P, f.Q, f.R = x0.copy(), P0.copy(), Q * dt, np.diag(R)

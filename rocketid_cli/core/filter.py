@@ -32,6 +32,25 @@ class FilterSettings:
     gate_release: float = 0.0  # s a channel stays out of the gate before it is taken again (0: from the next sample)
     divergence_nis: float = 25.0  # mean NIS per channel over 2 s that counts as diverged
     divergence_time: float = 2.0  # s it must last
+    elevator_hold: str = "mean"  # the elevator held over an interval: "mean" of its two end samples, or "start"
+
+
+HOLDS = ("mean", "start")
+
+
+def held_elevator(elevator, hold: str = "mean"):
+    """Return the elevator held over each interval from sample k to k+1 (K,; the last entry is
+    the last sample). ``"start"`` holds the sample at the interval's start, which lags the
+    surface by half an interval; ``"mean"`` holds the mean of the two end samples, which does
+    not, and is still known when the filter predicts to the later one."""
+    e = np.asarray(elevator, dtype=float)
+    if hold == "start" or e.size < 2:
+        return e.copy()
+    if hold != "mean":
+        raise ValueError(f"elevator_hold: expected one of {HOLDS}, got {hold!r}")
+    out = e.copy()
+    out[:-1] = 0.5 * (e[:-1] + e[1:])
+    return out
 
 
 @dataclass
@@ -60,7 +79,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
         keep_covariance=False):
     """Filter the readings ``Z`` (K, m; NaN = missing) taken at times ``t`` (K,).
 
-    ``elevator`` and ``mass`` are (K,) and held over each interval; ``Q_rate`` (n, n) is the
+    ``elevator`` and ``mass`` are (K,); over the interval from sample k to k+1 the mass at its
+    start is held and the elevator as ``settings.elevator_hold`` says (:func:`held_elevator`);
+    the measurements at step k see the elevator at k. ``Q_rate`` (n, n) is the
     process noise per second (Q = Q_rate dt); ``R_diag`` (m,) the measurement variances.
     ``keep_covariance`` stores every posterior P for the smoother (K n² floats).
 
@@ -88,7 +109,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     limits = np.array([settings.max_substep, settings.gate, settings.gate_after, settings.gate_release,
                        settings.divergence_nis, settings.divergence_time])
     t = np.ascontiguousarray(t, dtype=float)
-    inputs = [np.ascontiguousarray(a, dtype=float) for a in (Z, elevator, mass)]
+    inputs = [np.ascontiguousarray(a, dtype=float) for a in (Z, elevator, held_elevator(elevator, settings.elevator_hold), mass)]
     noise = [np.ascontiguousarray(a, dtype=float) for a in (Q_rate, R_diag)]
     status, value, why = _OK, 0.0, ""
     for k0 in range(0, K, CHUNK):
@@ -138,7 +159,7 @@ def _record_repair(repair_log, carry, step, kind, amount):
 
 
 @kernel
-def _run_steps(k0, k1, t, Z, elevator, mass, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
+def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
                n_dyn, slots, drag_model, area, length, inertia, site,
                xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry):
     """Run steps k0..k1-1 of the filter (see :func:`run`); ``x``, ``P``, ``carry`` and the
@@ -157,7 +178,7 @@ def _run_steps(k0, k1, t, Z, elevator, mass, x, P, Q_rate, R_diag, wm, wc, c, li
             _record_repair(repair_log, carry, k, kind, amount)
             if kind == ukf.REPAIR_FAILED:
                 return _BROKE_DOWN, 1.0
-            sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, elevator[k - 1], mass[k - 1], n_dyn,
+            sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, held[k - 1], mass[k - 1], n_dyn,
                                             slots, drag_model, area, length, inertia, site)
             xp, Pp = ukf.unscented_transform_k(sig, wm, wc, Q_rate * dt)
             x[:] = xp

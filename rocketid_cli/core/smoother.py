@@ -15,11 +15,13 @@ from __future__ import annotations
 import numpy as np
 
 from . import idmodels, ukf
+from .filter import held_elevator
 
 
 def smooth(layout, airframe, t, xs, Ps, elevator, mass, Q_rate, settings, progress=None):
     """Return (smoothed states (K, n), smoothed one-sigma (K, n)) from the filter's history."""
     K, n = xs.shape
+    held = held_elevator(elevator, settings.elevator_hold)  # as the filter held it
     w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
     x_s = xs.copy()
     P_s = Ps[-1].copy()
@@ -30,7 +32,7 @@ def smooth(layout, airframe, t, xs, Ps, elevator, mass, Q_rate, settings, progre
         dt = t[k + 1] - t[k]
         n_sub = max(1, int(np.ceil(dt / settings.max_substep - 1e-9)))
         sig = ukf.sigma_points(xs[k], Ps[k], w, repairs, f" at t = {t[k]:.3f} s (smoother)")
-        sig_f = idmodels.propagate(layout, sig, dt, n_sub, elevator[k], mass[k], airframe)
+        sig_f = idmodels.propagate(layout, sig, dt, n_sub, held[k], mass[k], airframe)
         x_bar, P_bar = ukf.unscented_transform(sig_f, w, Q_rate * dt)
         C = ((sig - xs[k]).T * w.wc) @ (sig_f - x_bar)
         G = np.linalg.solve(P_bar.T, C.T).T

@@ -29,6 +29,16 @@ def present(frame, name) -> bool:
     return name in frame.columns and bool(np.isfinite(frame[name].to_numpy(dtype=float)).any())
 
 
+def fill_gaps(t, y):
+    """Return ``y`` with its missing samples interpolated linearly in ``t`` (held beyond its
+    first and last finite ones): an input such as the elevator is never zero for a dropout."""
+    y = np.asarray(y, dtype=float)
+    ok = np.isfinite(y)
+    if ok.all() or not ok.any():
+        return np.nan_to_num(y)
+    return np.interp(t, np.asarray(t, dtype=float)[ok], y[ok])
+
+
 TRUTH_COLUMNS = ("true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator", "true_pitch_rate", "true_velocity")
 
 

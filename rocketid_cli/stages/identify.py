@@ -16,7 +16,7 @@ from ..core import events, filter as ukf_filter, idmodels, smoother
 from ..core.atmosphere import isa
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
-from .common import present, resolve_vehicle
+from .common import fill_gaps, present, resolve_vehicle
 from .idsetup import (BIAS_PRIOR, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
                       UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
                       load_tuning, pad_biases, table_priors)
@@ -62,7 +62,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     sub = frame[in_window].reset_index(drop=True)
     t = sub["time"].to_numpy(dtype=float)
     has_elevator = present(sub, "elevator")
-    elevator = np.nan_to_num(sub["elevator"].to_numpy(dtype=float)) if has_elevator else np.zeros(t.size)
+    elevator = fill_gaps(t, sub["elevator"].to_numpy(dtype=float)) if has_elevator else np.zeros(t.size)
     mass = sub["mass"].to_numpy(dtype=float) if present(sub, "mass") else np.full(t.size, vehicle.mass)
     mass = np.where(np.isfinite(mass), mass, vehicle.mass)
 
@@ -139,7 +139,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     q = [float(tuning.get("process", {}).get(s, STATE_WALK[s])) for s in layout.dynamic]
     q += [walk_frac * max(abs(priors[p][0][0]), PRIOR_FLOOR[p]) for p in params]
     q += [BIAS_WALK[b] for b in biases]
-    settings = ukf_filter.FilterSettings(**{k: float(v) for k, v in tuning.get("filter", {}).items()})
+    settings = ukf_filter.FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in tuning.get("filter", {}).items()})
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
     R_diag = np.array([R[c] ** 2 for c in channels])
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
@@ -149,15 +149,18 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     Q_rate = np.diag(np.square(q))
     result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
                             R_diag, settings, progress, keep_covariance=smooth)
+    reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
+    fast = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
+            f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval")
     if result.diverged_at is not None:
         hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
-        reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
         if reversals > FAST_ELEVATOR:
-            hint = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
-                    f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval; "
-                    "log it faster, or end the window (--end) before the excitation")
+            hint = f"{fast}; log it faster, or end the window (--end) before the excitation"
         raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
                          f"({hint})", file=telemetry_path)
+    if reversals > FAST_ELEVATOR:
+        warnings.append(f"{fast}: the elevator's terms and the pitching moment are unreliable; log it faster, or end "
+                        "the window (--end) before the excitation")
     for ch, count in result.rejected.items():
         if count:
             warnings.append(f"{count} {ch} readings failed the {settings.gate:g}-sigma innovation gate and were not used")
@@ -193,6 +196,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             "gate_sigma": settings.gate,
             "gate_release_s": settings.gate_release,
             "max_substep": settings.max_substep,
+            "elevator_hold": settings.elevator_hold,
             "initial_state": dict(zip(layout.names, x0.tolist())),
             "initial_speed_from": "velocity channel" if present(sub, "velocity") else ("boost reconstruction" if boost else "altitude fit"),
             "initial_std": dict(zip(layout.names, sig0.tolist())),

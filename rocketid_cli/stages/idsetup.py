@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core import events
 from ..core.atmosphere import G0, isa
+from ..core.filter import HOLDS
 from ..errors import InputError, UsageError
 from .common import present
 
@@ -72,7 +73,7 @@ def load_tuning(path) -> dict:
         raise InputError("tuning file not found", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
-    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis"),
+    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "elevator_hold"),
                "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
     for section, table in data.items():
         if section not in allowed:
@@ -84,6 +85,9 @@ def load_tuning(path) -> dict:
                 ok = isinstance(value, dict) and set(value) <= {"value", "std"} and all(isinstance(v, (int, float)) for v in value.values())
                 if not ok:
                     raise InputError(f"key 'prior.{key}': expected a table with value and std", file=path)
+            elif (section, key) == ("filter", "elevator_hold"):
+                if value not in HOLDS:
+                    raise InputError(f"key 'filter.elevator_hold': expected one of {', '.join(map(repr, HOLDS))}, got {value!r}", file=path)
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
                 raise InputError(f"key '{section}.{key}': expected a number >= 0, got {value!r}", file=path)
     return data

@@ -18,7 +18,7 @@ from ..core import aero, idmodels
 from ..core.reconstruct import integrate, peak
 from ..errors import InputError, UsageError
 from ..tables import input_record, read_table, write_table
-from .common import present, resolve_vehicle
+from .common import fill_gaps, present, resolve_vehicle
 
 QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
 
@@ -118,7 +118,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     idcol = lambda name: np.interp(tw, t_id, ident[name].to_numpy(dtype=float))  # noqa: E731
     mass = col("mass") if present(tel, "mass") else np.full(tw.size, vehicle.mass)
     mass = np.where(np.isfinite(mass), mass, vehicle.mass)
-    elevator = np.nan_to_num(col("elevator")) if present(tel, "elevator") else None
+    elevator = fill_gaps(tw, col("elevator")) if present(tel, "elevator") else None
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
 
     # The attitude: the pitch channel, else the gyro integrated from the filter's pitch at the start.

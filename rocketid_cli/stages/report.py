@@ -17,7 +17,7 @@ from ..core import aero
 from ..errors import UsageError, WorkFailed
 from ..tables import atomic_write, read_table
 from ..vehicle import vehicle_from_metadata
-from .common import present, truth_reference
+from .common import fill_gaps, present, truth_reference
 
 EVAL_AFTER = 8.0  # s after the window start from which coefficient errors count (the acceptance tests')
 
@@ -90,7 +90,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         errors["from_time"] = w["start"] + EVAL_AFTER
         metrics["coefficient_errors"] = errors
     elif vehicle is not None and vehicle.aero_table is not None:
-        de = np.interp(ti, t, np.nan_to_num(tel["elevator"].to_numpy(dtype=float))) if present(tel, "elevator") else np.zeros(ti.size)
+        de = np.interp(ti, t, fill_gaps(t, tel["elevator"].to_numpy(dtype=float))) if present(tel, "elevator") else np.zeros(ti.size)
         alpha = series.get("alpha", np.zeros(ti.size))
         c = vehicle.aero_table(series["mach"], alpha, de)
         omega = ident["pitch_rate"].to_numpy(dtype=float) if "pitch_rate" in ident.columns else np.zeros(ti.size)

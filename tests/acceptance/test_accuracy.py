@@ -57,15 +57,19 @@ def _mean_estimate(result, name):
 
 
 @pytest.mark.parametrize("name,params", [
-    ("excited-50hz-a", ("cl_alpha", "cl_delta_e", "cd0")),
-    ("excited-50hz-b", ("cl_alpha", "cl_delta_e", "cd0")),
-    ("truth-off-20hz", ("cl_alpha", "cl_delta_e", "cd0")),
-    ("paper-10hz-a", ("cl_alpha", "cd0")),  # cl_delta_e is the paper's exception on an unexcited flight
+    ("excited-50hz-a", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
+    ("excited-50hz-b", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
+    ("truth-off-20hz", ("cl_alpha", "cd0")),
+    # cl_delta_e is the paper's exception on an unexcited flight
+    ("paper-10hz-a", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
+    ("paper-10hz-b", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
 ])
-def test_force_parameters_are_near_the_least_squares_reference(flights, name, params):
-    # Not met, and so not asserted (README, "Accuracy"): cd_alpha2, whose least-squares
-    # reference absorbs the Mach dependence of cd0 that the filter's random walk follows,
-    # and the moment parameters cm_*, which the paper leaves out too (§4.1).
+def test_parameters_are_near_the_least_squares_reference(flights, name, params):
+    # Not met, and so not asserted (README, "Accuracy"): cd_alpha2 everywhere, whose
+    # least-squares reference absorbs the Mach dependence of cd0 that the filter's random walk
+    # follows; cm_q on the excited flights (about 10 %); and at 20 Hz with doublets cl_delta_e and
+    # the moment (7-13 %), where the surface moves within an interval further than the mean of
+    # its two end samples can describe.
     telemetry, result = flights[name]
     ref = _reference(telemetry, result)
     for p in params:
@@ -76,7 +80,7 @@ def test_force_parameters_are_near_the_least_squares_reference(flights, name, pa
 
 def test_lumped_model_recovers_cl_alpha_star(tmp_path):
     # The collinear part of the paper's case (before the guidance switch), lumped model, three
-    # seeds. Measured 5.3, 2.4 and 0.6 %: the 3 % holds on average, not on every seed.
+    # seeds. Measured 4.0, 1.2 and 0.3 % (window mean): the 3 % holds on average, not on every seed.
     errors = []
     for seed in (11, 12, 13):
         path = tmp_path / f"p{seed}.parquet"

@@ -157,15 +157,32 @@ def test_no_vehicle_is_refused(flight, tmp_path):
         stage.identify(tmp_path / "anon.parquet")
 
 
-def test_an_elevator_faster_than_the_log_is_named_when_the_filter_diverges(tmp_path):
+def test_an_elevator_faster_than_the_log_is_named(flight, tmp_path):
     # 0.25 s doublets logged at 10 Hz (found by a campaign): the held elevator cannot follow
-    # them and the filter diverges; the message says why and what to do.
+    # them. Holding each interval's mean the filter no longer diverges, but the elevator's terms
+    # cannot be trusted, and the warning says why and what to do.
     path = tmp_path / "f.parquet"
     sim.run(path, default_vehicle(), [], seed=5, rate_hz=10.0, excitation=True)
-    with pytest.raises(WorkFailed) as err:
-        stage.identify(path)
-    assert "the elevator reverses within two samples" in str(err.value)
-    assert "faster than this 10 Hz log resolves" in str(err.value)
+    result, _ = stage.identify(path)
+    fast = [w for w in result.warnings if "the elevator reverses within two samples" in w]
+    assert fast and "faster than this 10 Hz log resolves" in fast[0]
+    assert "the elevator's terms and the pitching moment are unreliable" in fast[0]
+    assert not any("the elevator reverses" in w for w in stage.identify(flight)[0].warnings)  # an unexcited flight
+
+
+def test_the_elevator_is_held_at_its_interval_mean_unless_tuned_otherwise(flight, tmp_path):
+    # The default holds the mean of each interval's end samples (no half-interval lag); the
+    # paper's hold of the starting sample stays available as [filter] elevator_hold = "start".
+    result, _ = stage.identify(flight)
+    assert result.metadata["tuning"]["elevator_hold"] == "mean"
+    tuning = tmp_path / "t.toml"
+    tuning.write_text('[filter]\nelevator_hold = "start"\n')
+    start, _ = stage.identify(flight, tuning_path=tuning)
+    assert start.metadata["tuning"]["elevator_hold"] == "start"
+    assert not np.allclose(start.columns["cm_alpha"], result.columns["cm_alpha"])
+    tuning.write_text('[filter]\nelevator_hold = "end"\n')
+    with pytest.raises(InputError, match="elevator_hold': expected one of 'mean', 'start', got 'end'"):
+        stage.identify(flight, tuning_path=tuning)
 
 
 def test_elevator_reversals_count_zigzags_beyond_the_noise():

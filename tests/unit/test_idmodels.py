@@ -75,10 +75,11 @@ def test_filter_matches_filterpy_on_the_identification_model():
         hx=lambda x: idmodels.measure(layout, x[None], channels, state["de"], 12.0, AIRFRAME)[0],
     )
     ref.x, ref.P, ref.Q, ref.R = x0.copy(), P0.copy(), Q * dt, np.diag(R)
+    held = ukf_filter.held_elevator(elevator, settings.elevator_hold)  # over each interval, as the filter holds it
     worst = 0.0
     for k in range(steps):
         if k:
-            state["de"] = elevator[k - 1]
+            state["de"] = held[k - 1]
             ref.predict()
         else:  # filterpy updates on the sigma points of its last predict; before the first, draw them
             ref.sigmas_f = points.sigma_points(ref.x, ref.P)

@@ -194,3 +194,26 @@ def test_elevator_reversals_count_zigzags_beyond_the_noise():
     assert elevator_reversals(smooth) < 0.01
     assert 0.15 < elevator_reversals(zigzag) < 0.25
     assert elevator_reversals(np.full(3, np.nan)) == 0.0
+
+
+def test_a_missing_elevator_sample_is_interpolated_not_read_as_zero():
+    from rocketid_cli.stages.common import fill_gaps
+
+    t = np.arange(6.0)
+    filled = fill_gaps(t, np.array([np.nan, 0.1, np.nan, 0.3, 0.4, np.nan]))
+    np.testing.assert_allclose(filled, [0.1, 0.1, 0.2, 0.3, 0.4, 0.4])
+    assert np.all(fill_gaps(t, np.full(6, np.nan)) == 0.0)
+
+
+def test_elevator_dropouts_leave_the_identification_nearly_unchanged(flight, tmp_path):
+    frame, meta = read_table(flight, "telemetry")
+    cols = {c: frame[c].to_numpy() for c in frame.columns}
+    cols["elevator"] = cols["elevator"].copy()
+    cols["elevator"][::9] = np.nan  # one sample in nine lost
+    holed = tmp_path / "holed.parquet"
+    write_table(holed, cols, "telemetry", "test", {}, [], meta)
+    full, _ = stage.identify(flight)
+    part, _ = stage.identify(holed)
+    for p in ("cl_alpha", "cm_alpha", "cm_delta_e"):
+        a, b = full.metadata["parameters"][p]["value"], part.metadata["parameters"][p]["value"]
+        assert abs(b / a - 1) < 0.03, f"{p}: {a:.4g} with every elevator sample, {b:.4g} with one in nine lost"

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import events, filter as ukf_filter, idmodels, smoother
+from ..core import events, filter as ukf_filter, idmodels, inputs, smoother
 from ..core.atmosphere import isa
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
@@ -139,7 +139,29 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     q = [float(tuning.get("process", {}).get(s, STATE_WALK[s])) for s in layout.dynamic]
     q += [walk_frac * max(abs(priors[p][0][0]), PRIOR_FLOOR[p]) for p in params]
     q += [BIAS_WALK[b] for b in biases]
-    settings = ukf_filter.FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in tuning.get("filter", {}).items()})
+    filter_tuning = dict(tuning.get("filter", {}))
+    smooth_elevator = filter_tuning.pop("elevator_smoothing", True)
+    elevator_lag = float(filter_tuning.pop("elevator_lag", inputs.DEFAULT_LAG))
+    settings = ukf_filter.FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in filter_tuning.items()})
+    elevator_record = {"smoothing": "off"}
+    if has_elevator:
+        raw = sub["elevator"].to_numpy(dtype=float)
+        if "elevator" in tuning.get("noise", {}):
+            sigma_e, e_source = float(tuning["noise"]["elevator"]), "tuning"
+        else:
+            sigma_e, e_source = mad_noise(raw, NOISE_FLOOR["elevator"]), "estimated"
+        elevator_record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": e_source, "unit": "rad"}
+        if smooth_elevator and np.isfinite(raw).sum() >= 10:
+            estimate, intensity, kept = inputs.smooth_input(t, raw, sigma_e, elevator_lag)
+            ok = np.isfinite(raw)
+            elevator_record.update({"lag_s": elevator_lag, "intensity_rad2_per_s3": intensity, "variance_kept": kept,
+                                    "rms_change": float(np.sqrt(np.mean((estimate[ok] - raw[ok]) ** 2)))})
+            if kept < inputs.WORTH_IT:
+                elevator = estimate
+                elevator_record["smoothing"] = "fixed-lag integrated random walk"
+            else:
+                elevator_record["smoothing"] = (f"off: the estimate would keep {100 * kept:.0f} % of the noise's variance; "
+                                                "this log does not resolve the surface's motion well enough")
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
     R_diag = np.array([R[c] ** 2 for c in channels])
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
@@ -197,6 +219,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             "gate_release_s": settings.gate_release,
             "max_substep": settings.max_substep,
             "elevator_hold": settings.elevator_hold,
+            "elevator": elevator_record,
             "initial_state": dict(zip(layout.names, x0.tolist())),
             "initial_speed_from": "velocity channel" if present(sub, "velocity") else ("boost reconstruction" if boost else "altitude fit"),
             "initial_std": dict(zip(layout.names, sig0.tolist())),

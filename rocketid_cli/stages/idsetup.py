@@ -34,7 +34,8 @@ BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma 
 BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s)
 # Floors of the measurement noise estimated from the data; a barometer's error is mostly lag
 # and pressure-port error, not white noise, so its floor is half a metre.
-NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.5, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4}
+NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.5, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4, "alpha": 1e-4,
+               "elevator": 1e-5}
 
 
 def mad_noise(y, floor):
@@ -73,7 +74,9 @@ def load_tuning(path) -> dict:
         raise InputError("tuning file not found", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
-    allowed = {"noise": MEASURED, "process": tuple(STATE_WALK) + ("parameters",), "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "elevator_hold"),
+    allowed = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
+               "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "elevator_hold",
+                          "elevator_smoothing", "elevator_lag"),
                "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
     for section, table in data.items():
         if section not in allowed:
@@ -85,6 +88,9 @@ def load_tuning(path) -> dict:
                 ok = isinstance(value, dict) and set(value) <= {"value", "std"} and all(isinstance(v, (int, float)) for v in value.values())
                 if not ok:
                     raise InputError(f"key 'prior.{key}': expected a table with value and std", file=path)
+            elif (section, key) == ("filter", "elevator_smoothing"):
+                if not isinstance(value, bool):
+                    raise InputError(f"key 'filter.elevator_smoothing': expected true or false, got {value!r}", file=path)
             elif (section, key) == ("filter", "elevator_hold"):
                 if value not in HOLDS:
                     raise InputError(f"key 'filter.elevator_hold': expected one of {', '.join(map(repr, HOLDS))}, got {value!r}", file=path)

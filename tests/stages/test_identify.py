@@ -217,3 +217,21 @@ def test_elevator_dropouts_leave_the_identification_nearly_unchanged(flight, tmp
     for p in ("cl_alpha", "cm_alpha", "cm_delta_e"):
         a, b = full.metadata["parameters"][p]["value"], part.metadata["parameters"][p]["value"]
         assert abs(b / a - 1) < 0.03, f"{p}: {a:.4g} with every elevator sample, {b:.4g} with one in nine lost"
+
+
+def test_the_elevator_is_estimated_where_the_log_resolves_it(flight, tmp_path):
+    # 100 Hz: the fixed-lag estimate replaces the noisy readings; 10 Hz (the flight fixture):
+    # the model says it would keep most of the noise, and the readings are used.
+    fast = tmp_path / "fast.parquet"
+    sim.run(fast, default_vehicle(), [], seed=51, rate_hz=100.0)
+    record = stage.identify(fast)[0].metadata["tuning"]["elevator"]
+    assert record["smoothing"] == "fixed-lag integrated random walk" and record["variance_kept"] < 0.5
+    assert 0.0008 < record["noise_sigma"] < 0.0012  # the simulated channel's 1 mrad
+    slow = stage.identify(flight)[0].metadata["tuning"]["elevator"]
+    assert slow["smoothing"].startswith("off: the estimate would keep")
+    tuning = tmp_path / "t.toml"
+    tuning.write_text("[filter]\nelevator_smoothing = false\n")
+    assert stage.identify(fast, tuning_path=tuning)[0].metadata["tuning"]["elevator"]["smoothing"] == "off"
+    tuning.write_text('[filter]\nelevator_smoothing = "yes"\n')
+    with pytest.raises(InputError, match="elevator_smoothing': expected true or false"):
+        stage.identify(fast, tuning_path=tuning)

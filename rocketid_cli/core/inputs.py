@@ -1,0 +1,129 @@
+"""An estimate of a noisy logged input (the elevator) for the identification filter.
+
+The filter takes its input as exact. Read with white noise, the input biases what it drives
+(errors in variables): on an unexcited 100 Hz flight a 1 mrad elevator noise took the final
+cl_delta_e 82 % and cm_alpha 21 % off. The surface is smooth beside that noise (a servo
+moves it), so it is estimated first, as an integrated random walk read with white noise:
+
+    x = [delta, d delta/dt],   x_k = F x_{k-1} + w_k,   F = [[1, dt], [0, 1]],
+    Q = q [[dt³/3, dt²/2], [dt²/2, dt]],   y_k = delta_k + v_k,   v_k ~ N(0, r)
+
+r is the channel's noise variance (rad²) and q (rad²/s³) is chosen by maximum likelihood
+over the window (the Kalman filter's innovations), so a doublet's steps make q large and the
+estimate follows them. The estimate at sample k is a fixed-lag smoother's: the Kalman filter
+to sample k + L, then the Rauch-Tung-Striebel recursion back to k. The identification stays
+recursive, L samples late (0.1 s by default; a longer lag gave the same estimates).
+
+It is used only where the model says it removes at least a tenth of the noise's variance
+(:data:`WORTH_IT`): at 10 Hz the surface moves about as much between samples as its noise,
+the estimate is no better than the readings, and the model's own error would take their place.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import minimize_scalar
+
+from .jit import kernel
+
+DEFAULT_LAG = 0.1  # s
+WORTH_IT = 0.9  # the estimate is used where it keeps under this share of the noise's variance
+_LOG_Q_RANGE = (-7.0, 21.0)  # log(q / r) searched: correlation times of about 10 s to 1 ms
+
+
+@kernel
+def _filter(t, y, q, r, xf, Pf, xp, Pp):
+    """Kalman filter of the integrated random walk over ``y`` (NaN = missing); fills the
+    filtered and predicted means (K, 2) and covariances (K, 2, 2); returns the negative
+    log-likelihood of the innovations (from the fourth reading on)."""
+    n = y.size
+    first = 0
+    while first < n - 1 and not np.isfinite(y[first]):
+        first += 1
+    x0, x1 = (y[first] if np.isfinite(y[first]) else 0.0), 0.0
+    p00, p01, p11 = r, 0.0, 1e6 * r
+    nll = 0.0
+    seen = 0
+    for k in range(n):
+        if k > 0:
+            dt = t[k] - t[k - 1]
+            x0 = x0 + dt * x1
+            p00, p01, p11 = (p00 + 2.0 * dt * p01 + dt * dt * p11 + q * dt**3 / 3.0,
+                             p01 + dt * p11 + q * dt * dt / 2.0, p11 + q * dt)
+        xp[k, 0], xp[k, 1] = x0, x1
+        Pp[k, 0, 0], Pp[k, 0, 1], Pp[k, 1, 0], Pp[k, 1, 1] = p00, p01, p01, p11
+        if np.isfinite(y[k]):
+            s = p00 + r
+            e = y[k] - x0
+            seen += 1
+            if seen > 3:
+                nll += 0.5 * (np.log(s) + e * e / s)
+            k0, k1 = p00 / s, p01 / s
+            x0, x1 = x0 + k0 * e, x1 + k1 * e
+            p00, p01, p11 = p00 - k0 * p00, p01 - k0 * p01, p11 - k1 * p01
+        xf[k, 0], xf[k, 1] = x0, x1
+        Pf[k, 0, 0], Pf[k, 0, 1], Pf[k, 1, 0], Pf[k, 1, 1] = p00, p01, p01, p11
+    return nll
+
+
+@kernel
+def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
+    """Write the fixed-lag estimate of delta at each sample into ``out`` (RTS from sample k + lag
+    back to k); return the mean smoothed variance of delta."""
+    n = t.size
+    g = np.empty((n, 2, 2))
+    for k in range(n - 1):
+        dt = t[k + 1] - t[k]
+        # G = Pf F' Pp⁻¹ for the 2x2 case
+        a, b, d = Pf[k, 0, 0], Pf[k, 0, 1], Pf[k, 1, 1]
+        c00, c01, c10, c11 = a + dt * b, b, b + dt * d, d  # Pf F'
+        p00, p01, p11 = Pp[k + 1, 0, 0], Pp[k + 1, 0, 1], Pp[k + 1, 1, 1]
+        det = p00 * p11 - p01 * p01
+        i00, i01, i11 = p11 / det, -p01 / det, p00 / det
+        g[k, 0, 0], g[k, 0, 1] = c00 * i00 + c01 * i01, c00 * i01 + c01 * i11
+        g[k, 1, 0], g[k, 1, 1] = c10 * i00 + c11 * i01, c10 * i01 + c11 * i11
+    # the smoothed variance of delta (the full RTS recursion, which the fixed lag is close to)
+    s00, s01, s11 = Pf[n - 1, 0, 0], Pf[n - 1, 0, 1], Pf[n - 1, 1, 1]
+    total = s00
+    for k in range(n - 2, -1, -1):
+        d00, d01, d11 = s00 - Pp[k + 1, 0, 0], s01 - Pp[k + 1, 0, 1], s11 - Pp[k + 1, 1, 1]
+        a00, a01 = g[k, 0, 0] * d00 + g[k, 0, 1] * d01, g[k, 0, 0] * d01 + g[k, 0, 1] * d11  # G D, row 0
+        a10, a11 = g[k, 1, 0] * d00 + g[k, 1, 1] * d01, g[k, 1, 0] * d01 + g[k, 1, 1] * d11  # G D, row 1
+        s00 = Pf[k, 0, 0] + a00 * g[k, 0, 0] + a01 * g[k, 0, 1]
+        s01 = Pf[k, 0, 1] + a00 * g[k, 1, 0] + a01 * g[k, 1, 1]
+        s11 = Pf[k, 1, 1] + a10 * g[k, 1, 0] + a11 * g[k, 1, 1]
+        total += s00
+    for k in range(n):
+        j = min(n - 1, k + lag)
+        s0, s1 = xf[j, 0], xf[j, 1]
+        for i in range(j - 1, k - 1, -1):
+            e0, e1 = s0 - xp[i + 1, 0], s1 - xp[i + 1, 1]
+            s0, s1 = xf[i, 0] + g[i, 0, 0] * e0 + g[i, 0, 1] * e1, xf[i, 1] + g[i, 1, 0] * e0 + g[i, 1, 1] * e1
+        out[k] = s0
+    return total / n
+
+
+def _arrays(n):
+    return np.empty((n, 2)), np.empty((n, 2, 2)), np.empty((n, 2)), np.empty((n, 2, 2))
+
+
+def smooth_input(t, y, noise_sigma: float, lag: float = DEFAULT_LAG):
+    """Estimate the input logged as ``y`` (K,; NaN = missing) at times ``t`` with white noise of
+    one sigma ``noise_sigma``; ``lag`` in seconds (at least one sample).
+
+    Return (estimate (K,), q, variance ratio): the ratio is the model's mean smoothed variance
+    over r, the share of the noise's variance the estimate keeps. Where it is above
+    ``WORTH_IT`` the log does not resolve the surface's motion well enough for the estimate to
+    be better than the readings (a 10 Hz log: 0.93-0.95), and the caller keeps the readings."""
+    t = np.ascontiguousarray(t, dtype=float)
+    y = np.ascontiguousarray(y, dtype=float)
+    r = float(noise_sigma) ** 2
+    bufs = _arrays(t.size)
+    res = minimize_scalar(lambda lq: _filter(t, y, r * np.exp(lq), r, *bufs), bounds=_LOG_Q_RANGE, method="bounded",
+                          options={"xatol": 0.05})
+    q = r * float(np.exp(res.x))
+    _filter(t, y, q, r, *bufs)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    out = np.empty(t.size)
+    ratio = _fixed_lag(t, *bufs, max(1, int(round(lag / dt))), out) / r
+    return out, q, float(ratio)

@@ -28,6 +28,8 @@ FLIGHTS = {
     "excited 50 Hz, seed 21": dict(seed=21, rate_hz=50.0, excitation=True),
     "excited 50 Hz, seed 22": dict(seed=22, rate_hz=50.0, excitation=True),
     "truth cd x1.1 cl x0.9, 20 Hz, seed 31": dict(seed=31, rate_hz=20.0, excitation=True, truth_scale="cd=1.1,cl=0.9"),
+    "excited 100 Hz, seed 3": dict(seed=3, rate_hz=100.0, excitation=True),
+    "unexcited 100 Hz, seed 51": dict(seed=51, rate_hz=100.0),
 }
 
 

@@ -17,6 +17,7 @@ from rocketid_cli.vehicle import default_vehicle
 FLIGHTS = {  # name: simulate settings
     "excited-50hz-a": dict(seed=21, rate_hz=50.0, excitation=True),
     "excited-50hz-b": dict(seed=22, rate_hz=50.0, excitation=True),
+    "excited-100hz": dict(seed=3, rate_hz=100.0, excitation=True),
     "truth-off-20hz": dict(seed=31, rate_hz=20.0, excitation=True, truth_scale="cd=1.1,cl=0.9"),
     "paper-10hz-a": dict(seed=11),
     "paper-10hz-b": dict(seed=12),
@@ -59,6 +60,7 @@ def _mean_estimate(result, name):
 @pytest.mark.parametrize("name,params", [
     ("excited-50hz-a", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
     ("excited-50hz-b", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
+    ("excited-100hz", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
     ("truth-off-20hz", ("cl_alpha", "cd0")),
     # cl_delta_e is the paper's exception on an unexcited flight
     ("paper-10hz-a", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),

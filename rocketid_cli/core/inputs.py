@@ -22,13 +22,13 @@ the estimate is no better than the readings, and the model's own error would tak
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
 from .jit import kernel
 
 DEFAULT_LAG = 0.1  # s
 WORTH_IT = 0.9  # the estimate is used where it keeps under this share of the noise's variance
 _LOG_Q_RANGE = (-7.0, 21.0)  # log(q / r) searched: correlation times of about 10 s to 1 ms
+_GRID_STEP = 0.5  # the coarse search's step in log(q / r); golden-section refinement follows
 
 
 @kernel
@@ -103,6 +103,30 @@ def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
     return total / n
 
 
+def _argmin(f, lo, hi, tol=0.02):
+    """Minimise a function of one variable on [lo, hi]: the best point of a grid of step
+    _GRID_STEP, then golden sections in the cells around it. (Written here rather than taken
+    from scipy.optimize, whose import costs identify 0.24 s of its 1.3 s.)"""
+    grid = np.arange(lo, hi + 1e-9, _GRID_STEP)
+    values = [f(x) for x in grid]
+    i = int(np.argmin(values))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    while b - a > tol:
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    x = 0.5 * (a + b)
+    return x if f(x) <= values[i] else grid[i]
+
+
 def _arrays(n):
     return np.empty((n, 2)), np.empty((n, 2, 2)), np.empty((n, 2)), np.empty((n, 2, 2))
 
@@ -119,9 +143,7 @@ def smooth_input(t, y, noise_sigma: float, lag: float = DEFAULT_LAG):
     y = np.ascontiguousarray(y, dtype=float)
     r = float(noise_sigma) ** 2
     bufs = _arrays(t.size)
-    res = minimize_scalar(lambda lq: _filter(t, y, r * np.exp(lq), r, *bufs), bounds=_LOG_Q_RANGE, method="bounded",
-                          options={"xatol": 0.05})
-    q = r * float(np.exp(res.x))
+    q = r * float(np.exp(_argmin(lambda lq: _filter(t, y, r * np.exp(lq), r, *bufs), *_LOG_Q_RANGE)))
     _filter(t, y, q, r, *bufs)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
     out = np.empty(t.size)

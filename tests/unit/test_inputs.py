@@ -45,3 +45,8 @@ def test_a_noiseless_input_is_left_as_it_is():
     y = _surface(t)
     est, _, _ = inputs.smooth_input(t, y, 1e-6)
     assert np.max(np.abs(est - y)) < 1e-5
+
+
+def test_the_one_dimensional_search_finds_an_interior_and_an_edge_minimum():
+    assert abs(inputs._argmin(lambda x: (x - 3.3) ** 2, -7.0, 21.0) - 3.3) < 0.02
+    assert abs(inputs._argmin(lambda x: x, -7.0, 21.0) - -7.0) < 0.02

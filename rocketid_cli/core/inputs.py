@@ -103,6 +103,45 @@ def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
     return total / n
 
 
+SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
+
+
+def isolated_spikes(y, noise_sigma: float):
+    """Return a mask of the readings of ``y`` that may be isolated spikes: more than
+    SPIKE_SIGMAS noise sigmas from the mean of the two neighbours, which agree with each other
+    to within half that distance (the reading jumps and comes back). A step is kept; a
+    doublet's half one sample long is not, and :func:`felt` tells those apart."""
+    y = np.asarray(y, dtype=float)
+    mask = np.zeros(y.size, dtype=bool)
+    if y.size < 3:
+        return mask
+    before, here, after = y[:-2], y[1:-1], y[2:]
+    dev = np.abs(here - 0.5 * (before + after))
+    with np.errstate(invalid="ignore"):
+        mask[1:-1] = (dev > SPIKE_SIGMAS * noise_sigma) & (np.abs(after - before) < 0.5 * dev)
+    return mask
+
+
+def felt(candidates, t, y, pitch_rate, sensitivity):
+    """Return which ``candidates`` (a mask over ``y``) the airframe felt: a real deflection d
+    for one sample changes the pitch rate by about ``sensitivity`` d dt across it
+    (``sensitivity`` (K,) = C_m^de q S L_ref / I_z, rad/s² per rad), a spike in the reading
+    does not. The observed change is the pitch rate's step across the sample less the local
+    slope, (w[k+1] - w[k-1]) - ((w[k+2] - w[k+1]) + (w[k-1] - w[k-2])); a candidate is felt
+    when that is nearer the expected change than zero. Candidates within two samples of an
+    end, or without the pitch rates or the sensitivity there, count as felt (they are kept)."""
+    out = np.zeros(len(y), dtype=bool)
+    for k in np.flatnonzero(candidates):
+        if k < 2 or k > len(y) - 3 or not (np.all(np.isfinite(pitch_rate[k - 2:k + 3])) and np.isfinite(sensitivity[k])):
+            out[k] = True
+            continue
+        w = pitch_rate
+        observed = (w[k + 1] - w[k - 1]) - ((w[k + 2] - w[k + 1]) + (w[k - 1] - w[k - 2]))
+        expected = sensitivity[k] * (y[k] - 0.5 * (y[k - 1] + y[k + 1])) * 0.5 * (t[k + 1] - t[k - 1])
+        out[k] = observed * expected > 0.5 * expected * expected
+    return out
+
+
 def _argmin(f, lo, hi, tol=0.02):
     """Minimise a function of one variable on [lo, hi]: the best point of a grid of step
     _GRID_STEP, then golden sections in the cells around it. (Written here rather than taken

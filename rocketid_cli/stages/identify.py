@@ -14,6 +14,7 @@ import numpy as np
 
 from ..core import events, filter as ukf_filter, idmodels, inputs, smoother
 from ..core.atmosphere import isa
+from ..core.eom import dynamic_pressure
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
 from .common import fill_gaps, present, resolve_vehicle
@@ -150,7 +151,23 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             sigma_e, e_source = float(tuning["noise"]["elevator"]), "tuning"
         else:
             sigma_e, e_source = mad_noise(raw, NOISE_FLOOR["elevator"]), "estimated"
-        elevator_record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": e_source, "unit": "rad"}
+        spikes = inputs.isolated_spikes(raw, sigma_e)
+        resolved = elevator_reversals(raw) <= FAST_ELEVATOR  # else a short deflection is one sample: leave it
+        if spikes.any() and resolved and "cm_delta_e" in params and present(sub, "pitch_rate") and present(sub, "velocity"):
+            qbar = dynamic_pressure(sub["altitude"].to_numpy(dtype=float), sub["velocity"].to_numpy(dtype=float),
+                                    vehicle.site_altitude)
+            sensitivity = priors["cm_delta_e"][0][0] * qbar * vehicle.reference_area * vehicle.reference_length / vehicle.inertia
+            spikes &= ~inputs.felt(spikes, t, raw, sub["pitch_rate"].to_numpy(dtype=float), sensitivity)
+        else:
+            spikes[:] = False  # without the gyro's word, or at a rate that does not resolve the surface's
+            # motion, a short deflection cannot be told from a spike
+        if spikes.any():
+            raw = np.where(spikes, np.nan, raw)
+            elevator = fill_gaps(t, raw)
+            warnings.append(f"{int(spikes.sum())} elevator readings were isolated spikes (over {inputs.SPIKE_SIGMAS:g} "
+                            f"noise sigmas off their neighbours) and were replaced from their neighbours")
+        elevator_record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": e_source, "unit": "rad",
+                           "spikes_replaced": int(spikes.sum())}
         if smooth_elevator and np.isfinite(raw).sum() >= 10:
             estimate, intensity, kept = inputs.smooth_input(t, raw, sigma_e, elevator_lag)
             ok = np.isfinite(raw)

@@ -235,3 +235,28 @@ def test_the_elevator_is_estimated_where_the_log_resolves_it(flight, tmp_path):
     tuning.write_text('[filter]\nelevator_smoothing = "yes"\n')
     with pytest.raises(InputError, match="elevator_smoothing': expected true or false"):
         stage.identify(fast, tuning_path=tuning)
+
+
+def test_elevator_spikes_the_airframe_did_not_feel_are_replaced(tmp_path):
+    # 1 % of the elevator readings off by 0.05 rad on an excited 50 Hz flight. Without the
+    # replacement cl_delta_e came out 87 % low and cl 8.6 % RMS off; the doublets' samples,
+    # which the gyro feels, are kept.
+    from rocketid_cli.stages.campaign import case_vehicle
+
+    clean, spiky = tmp_path / "clean.parquet", tmp_path / "spiky.parquet"
+    sim.run(clean, default_vehicle(), [], seed=21, rate_hz=50.0, excitation=True)
+    spiked = case_vehicle(default_vehicle(), {"sensors.elevator.spike": 0.01, "sensors.elevator.spike_size": 0.05})
+    sim.run(spiky, spiked, [], seed=21, rate_hz=50.0, excitation=True)
+    frame, _ = read_table(spiky, "telemetry")
+    result, _ = stage.identify(spiky)
+    w = result.metadata["window"]
+    inside = frame[(frame["time"] >= w["start"]) & (frame["time"] <= w["end"])]
+    injected = int((np.abs(inside["elevator"] - inside["true_elevator"]) > 0.02).sum())
+    replaced = result.metadata["tuning"]["elevator"]["spikes_replaced"]
+    assert injected - 2 <= replaced <= injected, f"{injected} spikes in the window, {replaced} replaced"
+    assert any(f"{replaced} elevator readings were isolated spikes" in x for x in result.warnings)
+    reference = stage.identify(clean)[0].metadata["parameters"]
+    for p in ("cl_alpha", "cl_delta_e", "cm_alpha", "cm_delta_e"):
+        a, b = reference[p]["value"], result.metadata["parameters"][p]["value"]
+        assert abs(b / a - 1) < 0.03, f"{p}: {a:.4g} without spikes, {b:.4g} with them replaced"
+    assert stage.identify(clean)[0].metadata["tuning"]["elevator"]["spikes_replaced"] <= 2

@@ -33,8 +33,9 @@ def _num(value, digits=2):
 
 
 def _env():
-    env = Environment(loader=PackageLoader("rocketid_cli.report", "templates"), autoescape=select_autoescape(["html", "j2"]),
-                      keep_trailing_newline=True)
+    # HTML templates escape what they insert; Markdown ones must not (an apostrophe became &#39;)
+    env = Environment(loader=PackageLoader("rocketid_cli.report", "templates"),
+                      autoescape=select_autoescape(["html", "html.j2"], default_for_string=False), keep_trailing_newline=True)
     env.globals["fmt"] = _fmt
     env.globals["num"] = _num
     return env

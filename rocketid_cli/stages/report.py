@@ -28,6 +28,25 @@ class Summary:
     series: dict  # arrays for the figures
 
 
+def _elevator_input(imeta) -> str | None:
+    """One line on how identify used the elevator channel (None without one, or for files
+    written before identify recorded it)."""
+    tuning = imeta.get("tuning") or {}
+    e = tuning.get("elevator") or {}
+    if "noise_sigma" not in e:
+        return None
+    held = "the mean of each interval's end samples" if tuning.get("elevator_hold") == "mean" else "each interval's first sample"
+    if e["smoothing"].startswith("fixed-lag"):
+        used = (f"its estimate by a {e['lag_s']:g} s fixed-lag smoother (noise {1000 * e['noise_sigma']:.2g} mrad; "
+                f"{100 * e['variance_kept']:.0f} % of its variance left)")
+    elif "variance_kept" in e:
+        used = f"the readings (noise {1000 * e['noise_sigma']:.2g} mrad; an estimate would keep {100 * e['variance_kept']:.0f} % of its variance)"
+    else:
+        used = f"the readings (noise {1000 * e['noise_sigma']:.2g} mrad)"
+    spikes = e.get("spikes_replaced", 0)
+    return f"{used}, held at {held}" + (f"; {spikes} isolated spikes replaced" if spikes else "")
+
+
 def summarise(telemetry_path, id_path, recon_path) -> Summary:
     """Read the three tables and compute the report's content."""
     tel, tmeta = read_table(telemetry_path, "telemetry")
@@ -49,7 +68,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
             "channels": channels, "rows": int(t.size), "start": float(t[0]), "end": float(t[-1]),
             "rate_hz": float(1.0 / np.median(np.diff(t))), "gaps": len(tmeta.get("gaps", [])),
             "liftoff_time": tmeta.get("liftoff_time"), "burnout_time": tmeta.get("burnout_time"),
-            "apogee_time": tmeta.get("apogee_time"), "truth": truth,
+            "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_input(imeta),
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
         "window": w, "converged_at": imeta.get("converged_at"), "converged_definition": imeta.get("converged_definition"),

@@ -68,6 +68,7 @@ def test_a_twenty_run_campaign_completes_on_a_local_cluster(twenty):
     assert "Against rate" in html and 'id="fig-rate-claim"' in html and "<svg" in html and "http" not in html.split("<svg")[0]
     md = (out / "summary.md").read_text()
     assert "## Against rate" in md
+    assert "Lift parameters' error" in md and "&#39;" not in md  # Markdown is not HTML-escaped
     for line in md.splitlines():
         if line.startswith("!["):
             assert (out / line[line.index("(") + 1:-1]).exists(), line

@@ -70,6 +70,11 @@ def test_markdown_writes_its_images_beside_it(chain, tmp_path):
         assert (out.parent / img).is_file(), img
         assert (out.parent / img).read_bytes()[:4] == b"\x89PNG"
     assert "| parameter | estimate |" in text
+    # Markdown is not HTML-escaped (the default flight's model reason and the elevator line
+    # hold apostrophes and parentheses), and says how the elevator was used
+    assert not re.search(r"&#\d+;|&(amp|lt|gt|quot);", text), "HTML entities in the Markdown"
+    assert re.search(r"\| elevator input \| the readings \(noise [\d.]+ mrad; an estimate would keep \d+ % of its variance\), "
+                     r"held at the mean of each interval's end samples \|", text)
 
 
 def test_fail_on(chain, tmp_path):

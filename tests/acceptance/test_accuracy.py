@@ -82,7 +82,8 @@ def test_parameters_are_near_the_least_squares_reference(flights, name, params):
 
 def test_lumped_model_recovers_cl_alpha_star(tmp_path):
     # The collinear part of the paper's case (before the guidance switch), lumped model, three
-    # seeds. Measured 4.0, 1.2 and 0.3 % (window mean): the 3 % holds on average, not on every seed.
+    # seeds. Measured 2.7, 1.0 and 0.9 % (window mean; seed 14 gives 6.4): the 3 % holds on
+    # average and on these three seeds, not on every seed.
     errors = []
     for seed in (11, 12, 13):
         path = tmp_path / f"p{seed}.parquet"

@@ -144,41 +144,11 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     smooth_elevator = filter_tuning.pop("elevator_smoothing", True)
     elevator_lag = float(filter_tuning.pop("elevator_lag", inputs.DEFAULT_LAG))
     settings = ukf_filter.FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in filter_tuning.items()})
+    reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
     elevator_record = {"smoothing": "off"}
-    if has_elevator:
-        raw = sub["elevator"].to_numpy(dtype=float)
-        if "elevator" in tuning.get("noise", {}):
-            sigma_e, e_source = float(tuning["noise"]["elevator"]), "tuning"
-        else:
-            sigma_e, e_source = mad_noise(raw, NOISE_FLOOR["elevator"]), "estimated"
-        spikes = inputs.isolated_spikes(raw, sigma_e)
-        resolved = elevator_reversals(raw) <= FAST_ELEVATOR  # else a short deflection is one sample: leave it
-        if spikes.any() and resolved and "cm_delta_e" in params and present(sub, "pitch_rate") and present(sub, "velocity"):
-            qbar = dynamic_pressure(sub["altitude"].to_numpy(dtype=float), sub["velocity"].to_numpy(dtype=float),
-                                    vehicle.site_altitude)
-            sensitivity = priors["cm_delta_e"][0][0] * qbar * vehicle.reference_area * vehicle.reference_length / vehicle.inertia
-            spikes &= ~inputs.felt(spikes, t, raw, sub["pitch_rate"].to_numpy(dtype=float), sensitivity)
-        else:
-            spikes[:] = False  # without the gyro's word, or at a rate that does not resolve the surface's
-            # motion, a short deflection cannot be told from a spike
-        if spikes.any():
-            raw = np.where(spikes, np.nan, raw)
-            elevator = fill_gaps(t, raw)
-            warnings.append(f"{int(spikes.sum())} elevator readings were isolated spikes (over {inputs.SPIKE_SIGMAS:g} "
-                            f"noise sigmas off their neighbours) and were replaced from their neighbours")
-        elevator_record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": e_source, "unit": "rad",
-                           "spikes_replaced": int(spikes.sum())}
-        if smooth_elevator and np.isfinite(raw).sum() >= 10:
-            estimate, intensity, kept = inputs.smooth_input(t, raw, sigma_e, elevator_lag)
-            ok = np.isfinite(raw)
-            elevator_record.update({"lag_s": elevator_lag, "intensity_rad2_per_s3": intensity, "variance_kept": kept,
-                                    "rms_change": float(np.sqrt(np.mean((estimate[ok] - raw[ok]) ** 2)))})
-            if kept < inputs.WORTH_IT:
-                elevator = estimate
-                elevator_record["smoothing"] = "fixed-lag integrated random walk"
-            else:
-                elevator_record["smoothing"] = (f"off: the estimate would keep {100 * kept:.0f} % of the noise's variance; "
-                                                "this log does not resolve the surface's motion well enough")
+    if has_elevator and chosen != "drag":
+        elevator, elevator_record = _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth_elevator,
+                                                    elevator_lag, warnings)
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
     R_diag = np.array([R[c] ** 2 for c in channels])
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
@@ -188,7 +158,6 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     Q_rate = np.diag(np.square(q))
     result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
                             R_diag, settings, progress, keep_covariance=smooth)
-    reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
     fast = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
             f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval")
     if result.diverged_at is not None:
@@ -250,6 +219,46 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias, "smooth": smooth,
                      "vehicle": None if vehicle_path is None else str(vehicle_path), "tuning": None if tuning_path is None else str(tuning_path)}
     return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings, settings=settings_meta), vehicle_inputs
+
+
+def _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth, lag, warnings):
+    """Return (the elevator the filter takes (K,), its metadata record) from the window's
+    readings: isolated spikes the gyro did not feel replaced from their neighbours, then the
+    fixed-lag estimate where the log resolves the surface (core.inputs). Appends warnings."""
+    raw = sub["elevator"].to_numpy(dtype=float)
+    if "elevator" in tuning.get("noise", {}):
+        sigma_e, source = float(tuning["noise"]["elevator"]), "tuning"
+    else:
+        sigma_e, source = mad_noise(raw, NOISE_FLOOR["elevator"]), "estimated"
+    spikes = inputs.isolated_spikes(raw, sigma_e)
+    # Without the gyro's word, or at a rate that does not resolve the surface's motion (where
+    # a short deflection is one sample), a deflection cannot be told from a spike: keep them.
+    if spikes.any() and reversals <= FAST_ELEVATOR and "cm_delta_e" in params and present(sub, "pitch_rate") \
+            and present(sub, "velocity"):
+        qbar = dynamic_pressure(sub["altitude"].to_numpy(dtype=float), sub["velocity"].to_numpy(dtype=float),
+                                vehicle.site_altitude)
+        sensitivity = priors["cm_delta_e"][0][0] * qbar * vehicle.reference_area * vehicle.reference_length / vehicle.inertia
+        spikes &= ~inputs.felt(spikes, t, raw, sub["pitch_rate"].to_numpy(dtype=float), sensitivity)
+    else:
+        spikes[:] = False
+    if spikes.any():
+        raw = np.where(spikes, np.nan, raw)
+        warnings.append(f"{int(spikes.sum())} elevator readings were isolated spikes (over {inputs.SPIKE_SIGMAS:g} "
+                        f"noise sigmas off their neighbours) and were replaced from their neighbours")
+    elevator = fill_gaps(t, raw)
+    record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": source, "unit": "rad",
+              "spikes_replaced": int(spikes.sum())}
+    if smooth and np.isfinite(raw).sum() >= 10:
+        estimate, intensity, kept = inputs.smooth_input(t, raw, sigma_e, lag)
+        ok = np.isfinite(raw)
+        record.update({"lag_s": lag, "intensity_rad2_per_s3": intensity, "variance_kept": kept,
+                       "rms_change": float(np.sqrt(np.mean((estimate[ok] - raw[ok]) ** 2)))})
+        if kept < inputs.WORTH_IT:
+            elevator, record["smoothing"] = estimate, "fixed-lag integrated random walk"
+        else:
+            record["smoothing"] = (f"off: the estimate would keep {100 * kept:.0f} % of the noise's variance; "
+                                   "this log does not resolve the surface's motion well enough")
+    return elevator, record
 
 
 def _columns(layout, result, t, elevator, mass, airframe, channels):

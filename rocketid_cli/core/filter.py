@@ -2,11 +2,11 @@
 
 Robustness beyond the paper: a missing reading skips that channel's update; a reading
 whose normalised innovation |y_i| / sqrt(S_ii) alone exceeds the gate is rejected (and
-counted) once the filter has run for ``gate_after`` seconds, while several channels out of
-the gate together are taken (a manoeuvre, not a spike), as is a channel rejected at the
-previous sample (a spike is one sample; readings that stay out are the vehicle, seen first
-by one sensor, as a 100 Hz accelerometer sees the guidance switch before the gyro does);
-``gate_release`` > 0 keeps a channel out for that long instead; covariance repairs are recorded; a
+counted) once the filter has run for ``gate_after`` seconds, and taken again at the next
+sample if it is still out (a spike is one sample; readings that stay out are the vehicle,
+seen first by one sensor, as a 100 Hz accelerometer sees the guidance switch before the
+gyro does, or by several at once: a manoeuvre costs one sample); ``gate_release`` > 0 keeps
+a channel out for that long instead; covariance repairs are recorded; a
 non-finite state, or a normalised innovation squared (NIS / m) whose 2 s running mean stays
 above ``divergence_nis`` for ``divergence_time`` seconds, stops the run as diverged.
 """
@@ -216,9 +216,7 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
                     exempt = np.isfinite(since) and t[k] - since >= gate_release
                     if not exempt and abs(y[a]) / np.sqrt(S[a, a]) > gating:
                         n_out += 1
-            if n_out != 1:
-                # None out of the gate, or several at once: several sensors jumping together is the
-                # vehicle manoeuvring beyond the model (a guidance switch), not a spike. Take them all.
+            if n_out == 0:
                 x[:] = xu
                 P[:, :] = Pu
                 for a in range(n_sel):
@@ -227,7 +225,11 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
                 nis[k] = q / n_sel
                 used[k] = n_sel
                 done = True
-            else:  # one channel alone out of the gate: a spike or a dropout's edge; update without it
+            else:
+                # out of the gate: a spike, a dropout's edge, or the vehicle manoeuvring beyond the
+                # model (several sensors at once). Update without them at this sample; one still out
+                # at the next is taken then. Taking several at once, as this did, let coincident
+                # spikes in two channels through (a faulty 10 Hz flight diverged).
                 keep_n = 0
                 for a in range(n_sel):
                     since = rejected_since[idx[a]]

@@ -106,9 +106,9 @@ def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
 SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
 
 
-def isolated_spikes(y, noise_sigma: float):
+def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS):
     """Return a mask of the readings of ``y`` that may be isolated spikes: more than
-    SPIKE_SIGMAS noise sigmas from the mean of the two neighbours, which agree with each other
+    ``sigmas`` noise sigmas from the mean of the two neighbours, which agree with each other
     to within half that distance (the reading jumps and comes back). A step is kept; a
     doublet's half one sample long is not, and :func:`felt` tells those apart."""
     y = np.asarray(y, dtype=float)
@@ -118,7 +118,7 @@ def isolated_spikes(y, noise_sigma: float):
     before, here, after = y[:-2], y[1:-1], y[2:]
     dev = np.abs(here - 0.5 * (before + after))
     with np.errstate(invalid="ignore"):
-        mask[1:-1] = (dev > SPIKE_SIGMAS * noise_sigma) & (np.abs(after - before) < 0.5 * dev)
+        mask[1:-1] = (dev > sigmas * noise_sigma) & (np.abs(after - before) < 0.5 * dev)
     return mask
 
 

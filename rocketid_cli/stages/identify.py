@@ -150,6 +150,11 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         elevator, elevator_record = _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth_elevator,
                                                     elevator_lag, warnings)
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
+    early = _early_spikes(Z, t, channels, R, settings.gate_after)
+    if early:
+        warnings.append(f"{sum(early.values())} readings in the first {settings.gate_after:g} s, before the innovation gate "
+                        f"applies, were isolated spikes (over {EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) "
+                        f"and were not used: " + ", ".join(f"{c} {n}" for c, n in early.items()))
     R_diag = np.array([R[c] ** 2 for c in channels])
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     if smooth and t.size * layout.n**2 > SMOOTH_MAX_FLOATS:
@@ -219,6 +224,24 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias, "smooth": smooth,
                      "vehicle": None if vehicle_path is None else str(vehicle_path), "tuning": None if tuning_path is None else str(tuning_path)}
     return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings, settings=settings_meta), vehicle_inputs
+
+
+EARLY_SPIKE_SIGMAS = 10.0
+
+
+def _early_spikes(Z, t, channels, R, gate_after) -> dict:
+    """Blank (NaN, in place) the isolated spikes of each channel in ``Z`` before the filter's
+    gate applies (its first ``gate_after`` s, while the state is still settling): readings more
+    than EARLY_SPIKE_SIGMAS noise sigmas off the mean of their agreeing neighbours. Return
+    {channel: count} of those blanked. Later spikes are the innovation gate's."""
+    early = t < t[0] + gate_after
+    counts = {}
+    for j, c in enumerate(channels):
+        mask = inputs.isolated_spikes(Z[:, j], R[c], EARLY_SPIKE_SIGMAS) & early
+        if mask.any():
+            Z[mask, j] = np.nan
+            counts[c] = int(mask.sum())
+    return counts
 
 
 def _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth, lag, warnings):

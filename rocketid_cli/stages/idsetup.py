@@ -141,21 +141,36 @@ def pad_biases(frame, meta, biases, noise, elevation=None):
     out = {}
     col = lambda c: frame[c].to_numpy(dtype=float)[pad]  # noqa: E731
     n = int(pad.sum())
-    # At rest? The altitude still and the accelerometers reading about one g.
+    # At rest? The altitude still and the accelerometers reading about one g. Robust statistics
+    # throughout: a spike on the pad must not move a bias or hide the pad.
     h = col("altitude")
     axes = [col(c) for c in ("accel_x", "accel_y") if present(frame, c)]
     g_read = np.sqrt(sum(np.nanmedian(a) ** 2 for a in axes))
-    if np.nanmax(h) - np.nanmin(h) > 10.0 or (len(axes) == 2 and abs(g_read / G0 - 1.0) > 0.1):
+    if np.nanpercentile(h, 95) - np.nanpercentile(h, 5) > 10.0 or (len(axes) == 2 and abs(g_read / G0 - 1.0) > 0.1):
         return {}
     if "pitch_rate" in biases and present(frame, "pitch_rate"):
-        out["pitch_rate"] = (float(np.nanmean(col("pitch_rate"))), float(np.hypot(noise["pitch_rate"] / np.sqrt(n), PAD_DRIFT["pitch_rate"])))
-    phi = float(np.nanmean(col("pitch"))) if present(frame, "pitch") and np.isfinite(col("pitch")).any() else elevation
+        mean, kept = robust_mean(col("pitch_rate"))
+        out["pitch_rate"] = (mean, float(np.hypot(noise["pitch_rate"] / np.sqrt(kept), PAD_DRIFT["pitch_rate"])))
+    phi = robust_mean(col("pitch"))[0] if present(frame, "pitch") and np.isfinite(col("pitch")).any() else elevation
     if phi is not None:
         g = G0
         for c, comp in (("accel_x", np.sin(phi)), ("accel_y", np.cos(phi))):
             if c in biases and present(frame, c):
-                out[c] = (float(np.nanmean(col(c))) - g * comp, float(np.hypot(noise[c] / np.sqrt(n), PAD_DRIFT[c])))
+                mean, kept = robust_mean(col(c))
+                out[c] = (mean - g * comp, float(np.hypot(noise[c] / np.sqrt(kept), PAD_DRIFT[c])))
     return out
+
+
+def robust_mean(x, limit=5.0):
+    """Return (the mean of the finite readings within ``limit`` robust sigmas (1.4826 MAD) of
+    their median, how many those are): as efficient as the mean on clean readings, and a spike
+    does not move it."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    med = float(np.median(x))
+    mad = 1.4826 * float(np.median(np.abs(x - med)))
+    kept = x[np.abs(x - med) <= limit * mad] if mad > 0 else x[x == med]
+    return float(np.mean(kept)), int(kept.size)
 
 
 def choose_model(frame, window, requested: str, vehicle):

@@ -76,7 +76,7 @@ _MAX_REPAIRS = 10000  # repairs recorded in full; more are counted
 
 
 def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None,
-        keep_covariance=False):
+        keep_covariance=False, manoeuvre=None):
     """Filter the readings ``Z`` (K, m; NaN = missing) taken at times ``t`` (K,).
 
     ``elevator`` and ``mass`` are (K,); over the interval from sample k to k+1 the mass at its
@@ -84,6 +84,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     the measurements at step k see the elevator at k. ``Q_rate`` (n, n) is the
     process noise per second (Q = Q_rate dt); ``R_diag`` (m,) the measurement variances.
     ``keep_covariance`` stores every posterior P for the smoother (K n² floats).
+    ``manoeuvre`` (K,) marks the steps at which the vehicle was commanded to manoeuvre (the
+    elevator moved beyond its noise): there several channels out of the gate at once are the
+    vehicle and are taken; elsewhere they are coincident spikes and are rejected. None: nowhere.
 
     The loop is compiled (:func:`_run_steps`) and called in chunks of ``CHUNK`` steps so
     that ``progress(fraction, text)`` can report between them.
@@ -110,6 +113,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
                        settings.divergence_nis, settings.divergence_time])
     t = np.ascontiguousarray(t, dtype=float)
     inputs = [np.ascontiguousarray(a, dtype=float) for a in (Z, elevator, held_elevator(elevator, settings.elevator_hold), mass)]
+    inputs.append(np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
     noise = [np.ascontiguousarray(a, dtype=float) for a in (Q_rate, R_diag)]
     status, value, why = _OK, 0.0, ""
     for k0 in range(0, K, CHUNK):
@@ -159,7 +163,7 @@ def _record_repair(repair_log, carry, step, kind, amount):
 
 
 @kernel
-def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
+def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
                n_dyn, slots, drag_model, area, length, inertia, site,
                xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry):
     """Run steps k0..k1-1 of the filter (see :func:`run`); ``x``, ``P``, ``carry`` and the
@@ -192,6 +196,7 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
                 n_sel += 1
         n_avail = n_sel
         avail = sel[:n_avail].copy()
+        out_now = np.zeros(m, dtype=np.bool_)
         gating = gate if t[k] - t[0] >= gate_after else 0.0
         done = n_sel == 0
         while not done:
@@ -214,9 +219,10 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
                 for a in range(n_sel):
                     since = rejected_since[idx[a]]
                     exempt = np.isfinite(since) and t[k] - since >= gate_release
-                    if not exempt and abs(y[a]) / np.sqrt(S[a, a]) > gating:
+                    out_now[idx[a]] = abs(y[a]) / np.sqrt(S[a, a]) > gating
+                    if not exempt and out_now[idx[a]]:
                         n_out += 1
-            if n_out == 0:
+            if n_out == 0 or (n_out > 1 and manoeuvre[k]):
                 x[:] = xu
                 P[:, :] = Pu
                 for a in range(n_sel):
@@ -226,10 +232,12 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
                 used[k] = n_sel
                 done = True
             else:
-                # out of the gate: a spike, a dropout's edge, or the vehicle manoeuvring beyond the
-                # model (several sensors at once). Update without them at this sample; one still out
-                # at the next is taken then. Taking several at once, as this did, let coincident
-                # spikes in two channels through (a faulty 10 Hz flight diverged).
+                # one channel out, or several without a commanded manoeuvre: a spike, coincident
+                # spikes or a dropout's edge. Update without them at this sample; one still out at
+                # the next is taken from then on, for as long as it stays out. (Several out at a
+                # manoeuvre are taken above: the first sample after the elevator steps is the one
+                # that shows the lift's response to it before alpha's. Taking several out anywhere
+                # let coincident spikes in two channels through: a faulty 10 Hz flight diverged.)
                 keep_n = 0
                 for a in range(n_sel):
                     since = rejected_since[idx[a]]
@@ -245,7 +253,8 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, x, P, Q_rate, R_diag, wm, wc,
             for b in range(n_sel):
                 taken = taken or sel[b] == j
             if taken:
-                rejected_since[j] = np.nan
+                if not out_now[j]:  # back within the gate; one taken while still out stays exempt
+                    rejected_since[j] = np.nan
             else:
                 rejected_count[j] += 1
                 if not np.isfinite(rejected_since[j]):

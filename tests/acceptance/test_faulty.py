@@ -33,9 +33,9 @@ def test_a_faulty_flight_keeps_the_drag_and_lift_figures(tmp_path, rate, excitat
     write_table(path, {c: frame[c].to_numpy()[keep] for c in frame.columns}, "telemetry", "test", {}, [], meta)
     result, _ = identify.identify(path)
     acc = accuracy_against_truth(pd.read_parquet(path), result.columns, result.metadata, default_vehicle().reference_length)
-    # Measured (seed 8; cd median / 95th percentile / cl RMS): 10 Hz 0.74 / 2.46 / 3.9 %,
-    # 20 Hz 0.63 / 2.06 / 3.3 %, 50 Hz 0.31 / 1.35 / 6.5 %, 50 Hz with doublets 0.45 / 1.53 / 6.1 %,
-    # 100 Hz with doublets 0.44 / 2.04 / 2.8 %. The code at the start of this session: the
+    # Measured (seed 8; cd median / 95th percentile / cl RMS): 10 Hz 0.61 / 2.32 / 4.1 %,
+    # 20 Hz 0.63 / 2.06 / 3.3 %, 50 Hz 0.31 / 1.35 / 5.8 %, 50 Hz with doublets 0.47 / 1.53 / 4.9 %,
+    # 100 Hz with doublets 0.48 / 2.23 / 2.7 %. The code at the start of this session: the
     # 10 Hz flight diverged, the 50 Hz one had its drag 7.7 % (median) and its lift 22 % off,
     # and the lift was 8.6-10.5 % off on the others.
     assert 100 * acc["cd_median"] <= 2.0, f"cd median error {100 * acc['cd_median']:.2f} %"

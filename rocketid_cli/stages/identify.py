@@ -150,7 +150,10 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         elevator, elevator_record = _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth_elevator,
                                                     elevator_lag, warnings)
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
-    early = _early_spikes(Z, t, channels, R, settings.gate_after) if reversals <= FAST_ELEVATOR else {}
+    # a commanded manoeuvre: the elevator stepped beyond five times its noise since the last sample
+    moved = (np.abs(np.diff(elevator, prepend=elevator[:1])) > 5.0 * elevator_record["noise_sigma"]
+             if "noise_sigma" in elevator_record else None)
+    early = _early_spikes(Z, t, channels, R, settings.gate_after, moved) if reversals <= FAST_ELEVATOR else {}
     if early:
         warnings.append(f"{sum(early.values())} readings in the first {settings.gate_after:g} s, before the innovation gate "
                         f"applies, were isolated spikes (over {EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) "
@@ -161,9 +164,6 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
                          f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
     Q_rate = np.diag(np.square(q))
-    # a commanded manoeuvre: the elevator stepped beyond five times its noise since the last sample
-    moved = (np.abs(np.diff(elevator, prepend=elevator[:1])) > 5.0 * elevator_record["noise_sigma"]
-             if "noise_sigma" in elevator_record else None)
     result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
                             R_diag, settings, progress, keep_covariance=smooth, manoeuvre=moved)
     fast = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
@@ -232,13 +232,18 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
 EARLY_SPIKE_SIGMAS = 10.0
 
 
-def _early_spikes(Z, t, channels, R, gate_after) -> dict:
+def _early_spikes(Z, t, channels, R, gate_after, moved=None) -> dict:
     """Blank (NaN, in place) the isolated spikes of each channel in ``Z`` before the filter's
     gate applies (its first ``gate_after`` s, while the state is still settling): readings more
     than EARLY_SPIKE_SIGMAS noise sigmas off the mean of their agreeing neighbours. Return
-    {channel: count} of those blanked. Later spikes are the innovation gate's. Not called where
-    the log does not resolve the elevator's motion: there a one-sample feature is the vehicle."""
+    {channel: count} of those blanked. Later spikes are the innovation gate's. A reading within
+    two samples of a commanded manoeuvre (``moved``, (K,)) is the vehicle answering it (a doublet
+    shows in a_y and the gyro as a one-sample peak) and is kept; and this is not called where the
+    log does not resolve the elevator's motion."""
     early = t < t[0] + gate_after
+    if moved is not None and moved.any():
+        near = np.convolve(moved.astype(float), np.ones(5), mode="same") > 0
+        early = early & ~near
     counts = {}
     for j, c in enumerate(channels):
         mask = inputs.isolated_spikes(Z[:, j], R[c], EARLY_SPIKE_SIGMAS) & early

@@ -259,4 +259,7 @@ def test_elevator_spikes_the_airframe_did_not_feel_are_replaced(tmp_path):
     for p in ("cl_alpha", "cl_delta_e", "cm_alpha", "cm_delta_e"):
         a, b = reference[p]["value"], result.metadata["parameters"][p]["value"]
         assert abs(b / a - 1) < 0.03, f"{p}: {a:.4g} without spikes, {b:.4g} with them replaced"
-    assert stage.identify(clean)[0].metadata["tuning"]["elevator"]["spikes_replaced"] <= 2
+    clean_result = stage.identify(clean)[0]
+    assert clean_result.metadata["tuning"]["elevator"]["spikes_replaced"] <= 2
+    # a doublet's one-sample peak in a_y and the gyro is the vehicle, not a spike
+    assert not any("before the innovation gate" in w for w in clean_result.warnings), clean_result.warnings

@@ -34,8 +34,8 @@ def test_a_faulty_flight_keeps_the_drag_and_lift_figures(tmp_path, rate, excitat
     result, _ = identify.identify(path)
     acc = accuracy_against_truth(pd.read_parquet(path), result.columns, result.metadata, default_vehicle().reference_length)
     # Measured (seed 8; cd median / 95th percentile / cl RMS): 10 Hz 0.61 / 2.32 / 4.1 %,
-    # 20 Hz 0.63 / 2.06 / 3.3 %, 50 Hz 0.31 / 1.35 / 5.8 %, 50 Hz with doublets 0.47 / 1.53 / 4.9 %,
-    # 100 Hz with doublets 0.48 / 2.23 / 2.7 %. The code at the start of this session: the
+    # 20 Hz 0.63 / 2.06 / 3.3 %, 50 Hz 0.31 / 1.35 / 5.8 %, 50 Hz with doublets 0.46 / 1.52 / 4.9 %,
+    # 100 Hz with doublets 0.54 / 2.57 / 2.7 %. The code at the start of this session: the
     # 10 Hz flight diverged, the 50 Hz one had its drag 7.7 % (median) and its lift 22 % off,
     # and the lift was 8.6-10.5 % off on the others.
     assert 100 * acc["cd_median"] <= 2.0, f"cd median error {100 * acc['cd_median']:.2f} %"

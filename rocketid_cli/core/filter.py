@@ -2,11 +2,14 @@
 
 Robustness beyond the paper: a missing reading skips that channel's update; a reading
 whose normalised innovation |y_i| / sqrt(S_ii) alone exceeds the gate is rejected (and
-counted) once the filter has run for ``gate_after`` seconds, and taken again at the next
-sample if it is still out (a spike is one sample; readings that stay out are the vehicle,
-seen first by one sensor, as a 100 Hz accelerometer sees the guidance switch before the
-gyro does, or by several at once: a manoeuvre costs one sample); ``gate_release`` > 0 keeps
-a channel out for that long instead; covariance repairs are recorded; a
+counted) once the filter has run for ``gate_after`` seconds, and taken from the next sample
+on while it stays out (a spike is one sample; readings that stay out are the vehicle, seen
+first by one sensor, as a 100 Hz accelerometer sees the guidance switch before the gyro
+does); ``gate_release`` > 0 keeps a channel out for that long instead. Several channels out
+at once are taken at once where the elevator has just stepped (``manoeuvre``: the vehicle
+answering a command), and are rejected as coincident spikes elsewhere. A sensor that fails
+for good is taken again after one sample and left to the divergence watch. Covariance
+repairs are recorded; a
 non-finite state, or a normalised innovation squared (NIS / m) whose 2 s running mean stays
 above ``divergence_nis`` for ``divergence_time`` seconds, stops the run as diverged.
 """

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 from rocketid_cli.core import ukf
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)  # the first example may load or compile the kernels
 @given(st.integers(1, 20), st.floats(1e-3, 1.0), st.floats(0.0, 3.0), st.floats(-2.0, 3.0))
 def test_weights_sum_to_one(n, alpha, beta, kappa):
     if alpha**2 * (n + kappa) < 1e-6:
@@ -17,7 +17,7 @@ def test_weights_sum_to_one(n, alpha, beta, kappa):
     assert w.wc.sum() == pytest.approx(1.0 + 1.0 - alpha**2 + beta, abs=tol)
 
 
-@settings(max_examples=40)
+@settings(max_examples=40, deadline=None)
 @given(st.integers(1, 6), st.integers(0, 10_000))
 def test_unscented_transform_is_exact_for_linear_maps(n, seed):
     rng = np.random.default_rng(seed)

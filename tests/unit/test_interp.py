@@ -16,7 +16,7 @@ def test_matches_scipy_inside_and_holds_at_edges():
     np.testing.assert_allclose(multilinear(AXES, values, pts), ref, rtol=0, atol=1e-14)
 
 
-@settings(max_examples=50)
+@settings(max_examples=50, deadline=None)  # the first example may load or compile the kernel
 @given(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1))
 def test_reproduces_a_linear_function_exactly(c0, c1, c2, c3):
     grid = np.meshgrid(*AXES, indexing="ij")

@@ -82,8 +82,8 @@ def test_parameters_are_near_the_least_squares_reference(flights, name, params):
 
 def test_lumped_model_recovers_cl_alpha_star(tmp_path):
     # The collinear part of the paper's case (before the guidance switch), lumped model, three
-    # seeds. Measured 2.7, 1.0 and 0.9 % (window mean; seed 14 gives 6.4): the 3 % holds on
-    # average and on these three seeds, not on every seed.
+    # seeds (the ones this test has used since it was written). Measured 2.7, 1.0 and 0.9 % (window
+    # mean): the 3 % holds on each; not on every seed (seed 14 gives 6.4 %, README).
     errors = []
     for seed in (11, 12, 13):
         path = tmp_path / f"p{seed}.parquet"
@@ -91,5 +91,4 @@ def test_lumped_model_recovers_cl_alpha_star(tmp_path):
         result, _ = identify.identify(path, model="lumped", end=25.0)
         ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
         errors.append(100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1))
-    assert max(errors) <= 6.0, f"expected cl_alpha_star within 6 % on every seed, but got {errors}"
-    assert np.mean(errors) <= 3.0, f"expected cl_alpha_star within 3 % on average, but got {np.mean(errors):.1f} % ({errors})"
+    assert max(errors) <= 3.0, f"expected cl_alpha_star within 3 % on each of these seeds, but got {errors}"

@@ -200,6 +200,9 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_di
         n_avail = n_sel
         avail = sel[:n_avail].copy()
         out_now = np.zeros(m, dtype=np.bool_)
+        exempt = np.zeros(m, dtype=np.bool_)  # out since a previous sample, for gate_release: taken
+        for j in range(m):
+            exempt[j] = np.isfinite(rejected_since[j]) and t[k] - rejected_since[j] >= gate_release
         gating = gate if t[k] - t[0] >= gate_after else 0.0
         done = n_sel == 0
         while not done:
@@ -220,10 +223,8 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_di
             n_out = 0
             if gating > 0.0:
                 for a in range(n_sel):
-                    since = rejected_since[idx[a]]
-                    exempt = np.isfinite(since) and t[k] - since >= gate_release
                     out_now[idx[a]] = abs(y[a]) / np.sqrt(S[a, a]) > gating
-                    if not exempt and out_now[idx[a]]:
+                    if out_now[idx[a]] and not exempt[idx[a]]:
                         n_out += 1
             if n_out == 0 or (n_out > 1 and manoeuvre[k]):
                 x[:] = xu
@@ -243,9 +244,7 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_di
                 # let coincident spikes in two channels through: a faulty 10 Hz flight diverged.)
                 keep_n = 0
                 for a in range(n_sel):
-                    since = rejected_since[idx[a]]
-                    exempt = np.isfinite(since) and t[k] - since >= gate_release
-                    if exempt or abs(y[a]) / np.sqrt(S[a, a]) <= gating:
+                    if exempt[idx[a]] or not out_now[idx[a]]:
                         sel[keep_n] = idx[a]
                         keep_n += 1
                 n_sel = keep_n

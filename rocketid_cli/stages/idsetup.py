@@ -140,7 +140,6 @@ def pad_biases(frame, meta, biases, noise, elevation=None):
         return {}
     out = {}
     col = lambda c: frame[c].to_numpy(dtype=float)[pad]  # noqa: E731
-    n = int(pad.sum())
     # At rest? The altitude still and the accelerometers reading about one g. Robust statistics
     # throughout: a spike on the pad must not move a bias or hide the pad.
     h = col("altitude")

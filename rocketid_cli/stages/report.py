@@ -28,7 +28,7 @@ class Summary:
     series: dict  # arrays for the figures
 
 
-def _elevator_input(imeta) -> str | None:
+def _elevator_line(imeta) -> str | None:
     """One line on how identify used the elevator channel (None without one, or for files
     written before identify recorded it)."""
     tuning = imeta.get("tuning") or {}
@@ -68,7 +68,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
             "channels": channels, "rows": int(t.size), "start": float(t[0]), "end": float(t[-1]),
             "rate_hz": float(1.0 / np.median(np.diff(t))), "gaps": len(tmeta.get("gaps", [])),
             "liftoff_time": tmeta.get("liftoff_time"), "burnout_time": tmeta.get("burnout_time"),
-            "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_input(imeta),
+            "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_line(imeta),
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
         "window": w, "converged_at": imeta.get("converged_at"), "converged_definition": imeta.get("converged_definition"),

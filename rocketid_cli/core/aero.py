@@ -52,14 +52,29 @@ def lumped_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_leng
                         reference_length)
 
 
-def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length):
+def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length, mach=None, mach_degree=3):
     """Least-squares fit of the full model's seven parameters to coefficient histories.
 
     This is the paper's reference value (§4.1: "the result of the least squares fitting
     of aerodynamic force according to equation (4)"). Returns an array of 7 in FULL order.
+
+    With ``mach``, the drag fit lets C_d0 follow the Mach number, as the filter's random walk
+    lets it: C_d = P(M) + C_d^alpha2 alpha², P a polynomial of ``mach_degree``, and the C_d0
+    returned is the mean of P over the samples. C_d0 is the drag model's intercept, so with a
+    constant C_d0 its Mach trend lands on the only other regressor, alpha², wherever alpha
+    trends with the speed: on the simulated coasts that trend is ten times the alpha² term,
+    and puts C_d^alpha2 at 3.1-3.7 against the table's 1.8. Lift and moment have no
+    intercept: there a Mach-dependent slope only averages, and their fits stay constant.
     """
     wq = pitch_rate * reference_length / velocity
     lift = np.linalg.lstsq(np.column_stack([alpha, elevator]), cl, rcond=None)[0]
-    drag = np.linalg.lstsq(np.column_stack([np.ones_like(alpha), alpha**2]), cd, rcond=None)[0]
+    if mach is None:
+        drag = np.linalg.lstsq(np.column_stack([np.ones_like(alpha), alpha**2]), cd, rcond=None)[0]
+    else:
+        mach = np.asarray(mach, dtype=float)
+        x = (mach - mach.mean()) / max(float(np.ptp(mach)), 1e-6)
+        basis = np.column_stack([x**k for k in range(mach_degree + 1)])
+        coef = np.linalg.lstsq(np.column_stack([basis, alpha**2]), cd, rcond=None)[0]
+        drag = np.array([float(np.mean(basis @ coef[:-1])), coef[-1]])
     moment = np.linalg.lstsq(np.column_stack([alpha, elevator, wq]), cm, rcond=None)[0]
     return np.concatenate([lift, drag, moment])

@@ -44,10 +44,13 @@ TRUTH_COLUMNS = ("true_cl", "true_cd", "true_cm", "true_alpha", "true_elevator",
 
 def truth_reference(frame, t0, t1, reference_length) -> dict:
     """The paper's reference values: the least-squares fit of a simulation's true coefficients
-    to each model's structure over t0 <= time <= t1 (parameter name -> value)."""
+    to each model's structure over t0 <= time <= t1 (parameter name -> value). The drag fit
+    lets C_d0 follow the true Mach number where the log has it (:func:`.aero.fit_full_model`)."""
     t = frame["time"].to_numpy(dtype=float)
     T = frame[(t >= t0) & (t <= t1)]
-    ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[c].to_numpy(dtype=float) for c in TRUTH_COLUMNS), reference_length)))
+    mach = T["true_mach"].to_numpy(dtype=float) if "true_mach" in T else None
+    ref = dict(zip(aero.FULL, aero.fit_full_model(*(T[c].to_numpy(dtype=float) for c in TRUTH_COLUMNS), reference_length,
+                                                  mach=mach)))
     alpha, cl = T["true_alpha"].to_numpy(dtype=float), T["true_cl"].to_numpy(dtype=float)
     ref["cl_alpha_star"] = float(np.linalg.lstsq(alpha[:, None], cl, rcond=None)[0][0])
     return ref

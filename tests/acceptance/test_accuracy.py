@@ -67,17 +67,27 @@ def _mean_estimate(result, name):
     ("paper-10hz-b", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
 ])
 def test_parameters_are_near_the_least_squares_reference(flights, name, params):
-    # Not met, and so not asserted (README, "Accuracy"): cd_alpha2 everywhere, whose
-    # least-squares reference absorbs the Mach dependence of cd0 that the filter's random walk
-    # follows; cm_q on the excited flights (about 10 %); and at 20 Hz with doublets cl_delta_e and
-    # the moment (7-13 %), where the surface moves within an interval further than the mean of
-    # its two end samples can describe.
+    # Not met, and so not asserted (README, "Accuracy"): cd_alpha2 (see the next test); cm_q on
+    # the excited 50 Hz flights (about 10 %); and at 20 Hz with doublets cl_delta_e and the moment
+    # (7-13 %), where the surface moves within an interval further than the mean of its two end
+    # samples can describe.
     telemetry, result = flights[name]
     ref = _reference(telemetry, result)
     for p in params:
         est = _mean_estimate(result, p)
         err = 100 * abs(est / ref[p] - 1)
         assert err <= 6.0, f"{name}: expected {p} within 6 % of the least-squares reference {ref[p]:.4g}, but got {est:.4g} ({err:.1f} %)"
+
+
+@pytest.mark.parametrize("name", list(FLIGHTS))
+def test_cd_alpha2_is_as_near_the_reference_as_its_sigma_says(flights, name):
+    # The 6 % is not met for cd_alpha2: alpha² adds under 1 % to cd on these flights,
+    # and the filter's own final sigma is 13-50 % (README, "Accuracy"). What is held instead:
+    # the estimate is within two of its sigmas of the reference, so the sigma can be believed.
+    telemetry, result = flights[name]
+    ref = _reference(telemetry, result)["cd_alpha2"]
+    est, sigma = _mean_estimate(result, "cd_alpha2"), float(result.columns["cd_alpha2_std"][-1])
+    assert abs(est - ref) <= 2 * sigma, f"{name}: expected cd_alpha2 within 2 sigma ({2 * sigma:.3f}) of the reference {ref:.4g}, but got {est:.4g}"
 
 
 def test_lumped_model_recovers_cl_alpha_star(tmp_path):

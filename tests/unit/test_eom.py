@@ -74,3 +74,20 @@ def test_full_model_and_least_squares_fit_recover_linear_coefficients():
     p = np.array([10.0, 6.0, 0.4, 1.8, -1.3, -2.6, -8.0])
     cl, cd, cm = aero.full_coefficients(p, alpha, de, omega, v, 1.6)
     np.testing.assert_allclose(aero.fit_full_model(cl, cd, cm, alpha, de, omega, v, 1.6), p, rtol=1e-10)
+
+
+def test_drag_fit_lets_cd0_follow_mach_and_keeps_the_alpha_term():
+    # A coast: the speed falls, alpha grows with it, and C_d0 has a Mach trend. A constant C_d0
+    # puts that trend on alpha²; the Mach polynomial keeps cd_alpha2 at its value.
+    rng = np.random.default_rng(4)
+    n = 400
+    mach = np.linspace(0.5, 0.2, n)
+    alpha = (0.5 - mach) * 0.2 + rng.normal(0, 0.01, n)
+    cd0 = 0.39 + 0.1 * (mach - 0.4) ** 2 - 0.02 * (mach - 0.4)
+    cd = cd0 + 1.8 * alpha**2
+    zeros, v = np.zeros(n), np.full(n, 100.0)
+    constant = aero.fit_full_model(zeros, cd, zeros, alpha, zeros, zeros, v, 1.6)
+    tracked = aero.fit_full_model(zeros, cd, zeros, alpha, zeros, zeros, v, 1.6, mach=mach)
+    assert abs(constant[3] / 1.8 - 1) > 0.2
+    assert tracked[3] == pytest.approx(1.8, rel=1e-6)
+    assert tracked[2] == pytest.approx(np.mean(cd0), rel=1e-9)

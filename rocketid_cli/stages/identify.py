@@ -73,18 +73,6 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     channels = [c for c in MEASURED if present(sub, c)]
     if chosen == "drag":
         channels = [c for c in channels if c in ("accel_x", "altitude", "velocity")]
-    # Bias states where the flight makes them observable: accel_x against the altitude (and
-    # speed) history, the gyro against the pitch channel. The normal accelerometer's bias trades
-    # against the lift slope and alpha in flight (tests/acceptance show it absorbing model
-    # error), so it is measured on the pad instead, where a pitch channel (or the vehicle's
-    # launch elevation) gives the attitude.
-    bias_candidates = ["accel_x"] + (["pitch_rate"] if chosen != "drag" and "pitch" in channels else [])
-    if estimate_bias is False:
-        biases = ()
-    else:
-        biases = tuple(b for b in bias_candidates if b in channels)
-    layout = idmodels.Layout(model=chosen, params=params, biases=biases)
-
     # Measurement noise from the data, unless the tuning file says.
     R = {}
     noise_source = {}
@@ -93,6 +81,26 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             R[c], noise_source[c] = float(tuning["noise"][c]), "tuning"
         else:
             R[c], noise_source[c] = mad_noise(sub[c].to_numpy(dtype=float), NOISE_FLOOR[c]), "estimated"
+    # Bias states where the flight makes them observable: accel_x against the altitude (and
+    # speed) history, the gyro against the pitch channel. The normal accelerometer's bias is
+    # measured on the pad where it can be (a pitch channel or the vehicle's launch elevation
+    # gives the attitude there): in flight it trades against the lift slope and alpha, and
+    # absorbs model error. Without pad samples it is a state, if the pitch channel is logged:
+    # against it the lift is known up to its coefficients, and the bias does not scale with
+    # the dynamic pressure as the lift does.
+    bias_candidates = ["accel_x"] + (["pitch_rate"] if chosen != "drag" and "pitch" in channels else [])
+    requested = () if estimate_bias is False else tuple(b for b in bias_candidates if b in channels) + ("accel_y",)
+    pad = pad_biases(frame, meta, requested,
+                     {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED},
+                     np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None)
+    if chosen != "drag" and "pitch" in channels and "accel_y" not in pad:
+        bias_candidates.append("accel_y")
+    if estimate_bias is False:
+        biases = ()
+    else:
+        biases = tuple(b for b in bias_candidates if b in channels)
+    layout = idmodels.Layout(model=chosen, params=params, biases=biases)
+
     # Priors: the tuning file, else the vehicle's table at the window's start, else generic.
     h0_site = float(np.nanmedian(sub["altitude"].to_numpy(dtype=float)[:3]))
     boost = None
@@ -115,12 +123,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             priors[p] = (table[p], max(0.3 * abs(table[p]), PRIOR_FLOOR[p])), f"table at Mach {mach0:.2f}"
         else:
             priors[p] = GENERIC_PRIORS[p], "generic"
-    pad = pad_biases(frame, meta, biases + (("accel_y",) if estimate_bias is not False else ()),
-                     {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED},
-                     np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None)
     fixed_bias = {}
     if "accel_y" in channels and "accel_y" in pad:
-        fixed_bias["accel_y"] = pad["accel_y"]
+        fixed_bias["accel_y"] = (*pad["accel_y"], "measured on the pad and removed from the readings")
         Z_correction = {"accel_y": pad["accel_y"][0]}
     else:
         Z_correction = {}
@@ -163,17 +168,37 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     if smooth and t.size * layout.n**2 > SMOOTH_MAX_FLOATS:
         raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
                          f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
-    Q_rate = np.diag(np.square(q))
-    result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), Q_rate,
-                            R_diag, settings, progress, keep_covariance=smooth, manoeuvre=moved)
     fast = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
             f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval")
-    if result.diverged_at is not None:
-        hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
-        if reversals > FAST_ELEVATOR:
-            hint = f"{fast}; log it faster, or end the window (--end) before the excitation"
-        raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
-                         f"({hint})", file=telemetry_path)
+
+    def run_filter(layout, x0, sig0, q, Z):
+        result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), np.diag(np.square(q)),
+                                R_diag, settings, progress, keep_covariance=smooth, manoeuvre=moved)
+        if result.diverged_at is not None:
+            hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
+            if reversals > FAST_ELEVATOR:
+                hint = f"{fast}; log it faster, or end the window (--end) before the excitation"
+            raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
+                             f"({hint})", file=telemetry_path)
+        return result
+
+    result = run_filter(layout, x0, sig0, q, Z)
+    if "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic":
+        # No pad samples: the normal accelerometer's bias state settles only once the flight
+        # separates alpha from the elevator (after a guidance switch, or with doublets), and
+        # until then trades against the lift. Its final estimate is removed from the readings,
+        # as a pad measurement would be, and the filter run again without the state.
+        j = layout.index("bias_accel_y")
+        b, sd = float(result.x[-1, j]), float(result.std[-1, j])
+        biases = tuple(x for x in biases if x != "accel_y")
+        layout = idmodels.Layout(model=chosen, params=params, biases=biases)
+        x0, sig0, q = np.delete(x0, j), np.delete(sig0, j), q[:j] + q[j + 1:]
+        Z[:, channels.index("accel_y")] -= b
+        fixed_bias["accel_y"] = (b, sd, "estimated over the window in a first filter pass (no pad samples) and removed "
+                                        "from the readings")
+        bias_prior.pop("accel_y")
+        result = run_filter(layout, x0, sig0, q, Z)
+    Q_rate = np.diag(np.square(q))
     if reversals > FAST_ELEVATOR:
         warnings.append(f"{fast}: the elevator's terms and the pitching moment are unreliable; log it faster, or end "
                         "the window (--end) before the excitation")
@@ -199,8 +224,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         "window": {"start": w0, "end": w1, "reason": window_reason, "steps": int(t.size)},
         **summary,
         "biases": {**{b: {**summary["parameters"].pop(f"bias_{b}"), "source": "estimated in flight"} for b in biases},
-                   **{b: {"value": v, "std": sd, "source": "measured on the pad and removed from the readings"}
-                      for b, (v, sd) in fixed_bias.items()}},
+                   **{b: {"value": v, "std": sd, "source": src} for b, (v, sd, src) in fixed_bias.items()}},
         "bias_estimation": "on" if biases or fixed_bias else "off",
         "channels": channels,
         "tuning": {

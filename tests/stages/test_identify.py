@@ -263,3 +263,23 @@ def test_elevator_spikes_the_airframe_did_not_feel_are_replaced(tmp_path):
     assert clean_result.metadata["tuning"]["elevator"]["spikes_replaced"] <= 2
     # a doublet's one-sample peak in a_y and the gyro is the vehicle, not a spike
     assert not any("before the innovation gate" in w for w in clean_result.warnings), clean_result.warnings
+
+
+def test_without_pad_samples_the_normal_accelerometer_bias_comes_from_a_first_pass(tmp_path):
+    # A log that starts at ignition, with a -0.3 m/s² bias on a_y: nothing to measure it on, so
+    # a first pass estimates it, the readings lose it and the filter runs again without the state.
+    import dataclasses
+
+    from rocketid_cli.stages.campaign import case_vehicle
+    from rocketid_cli.stages.common import accuracy_against_truth
+
+    v = case_vehicle(default_vehicle(), {"sensors.accel_y.bias": -0.3})
+    v = dataclasses.replace(v, launch=dataclasses.replace(v.launch, pad_time=0.0))
+    path = tmp_path / "nopad.parquet"
+    sim.run(path, v, [], seed=5, rate_hz=25.0)
+    r, _ = stage.identify(path)
+    b = r.metadata["biases"]["accel_y"]
+    assert "first filter pass" in b["source"] and "bias_accel_y" not in r.columns
+    assert b["value"] == pytest.approx(-0.3, abs=0.05) and 0 < b["std"] < 0.05
+    acc = accuracy_against_truth(pd.read_parquet(path), r.columns, r.metadata, v.reference_length)
+    assert acc["cl_rms"] <= 0.05, f"expected the cl RMS error within 5 % of its RMS, but got {100 * acc['cl_rms']:.1f} %"

@@ -85,16 +85,19 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # speed) history, the gyro against the pitch channel. The normal accelerometer's bias is
     # measured on the pad where it can be (a pitch channel or the vehicle's launch elevation
     # gives the attitude there): in flight it trades against the lift slope and alpha, and
-    # absorbs model error. Without pad samples it is a state, if the pitch channel is logged:
-    # against it the lift is known up to its coefficients, and the bias does not scale with
-    # the dynamic pressure as the lift does.
+    # absorbs model error. Without a pad measurement it is a state of a first pass (below):
+    # the bias does not scale with the dynamic pressure as the lift does. Without a pitch
+    # channel the gyro's bias is measured on the pad, else it is a state: the integrated rate
+    # must agree with the flight path (from h and V) and alpha (from a_y).
     bias_candidates = ["accel_x"] + (["pitch_rate"] if chosen != "drag" and "pitch" in channels else [])
-    requested = () if estimate_bias is False else tuple(b for b in bias_candidates if b in channels) + ("accel_y",)
+    requested = () if estimate_bias is False else tuple(b for b in ("accel_x", "accel_y", "pitch_rate") if b in channels)
     pad = pad_biases(frame, meta, requested,
                      {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED},
                      np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None)
-    if chosen != "drag" and "pitch" in channels and "accel_y" not in pad:
+    if chosen != "drag" and "accel_y" not in pad:
         bias_candidates.append("accel_y")
+    if chosen != "drag" and "pitch_rate" not in bias_candidates and "pitch_rate" not in pad:
+        bias_candidates.append("pitch_rate")
     if estimate_bias is False:
         biases = ()
     else:
@@ -123,12 +126,11 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             priors[p] = (table[p], max(0.3 * abs(table[p]), PRIOR_FLOOR[p])), f"table at Mach {mach0:.2f}"
         else:
             priors[p] = GENERIC_PRIORS[p], "generic"
-    fixed_bias = {}
-    if "accel_y" in channels and "accel_y" in pad:
-        fixed_bias["accel_y"] = (*pad["accel_y"], "measured on the pad and removed from the readings")
-        Z_correction = {"accel_y": pad["accel_y"][0]}
-    else:
-        Z_correction = {}
+    # Pad biases of channels without a bias state (the normal accelerometer; the gyro where no
+    # pitch channel makes its bias a state) are removed from the readings.
+    fixed_bias = {c: (*pad[c], "measured on the pad and removed from the readings")
+                  for c in ("accel_y", "pitch_rate") if c in channels and c in pad and c not in biases}
+    Z_correction = {c: v[0] for c, v in fixed_bias.items()}
     bias_prior = {}
     for b in biases:
         if b in tuning.get("bias", {}):
@@ -184,7 +186,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
 
     result = run_filter(layout, x0, sig0, q, Z)
     if "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic":
-        # No pad samples: the normal accelerometer's bias state settles only once the flight
+        # No pad measurement: the normal accelerometer's bias state settles only once the flight
         # separates alpha from the elevator (after a guidance switch, or with doublets), and
         # until then trades against the lift. Its final estimate is removed from the readings,
         # as a pad measurement would be, and the filter run again without the state.
@@ -194,7 +196,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         layout = idmodels.Layout(model=chosen, params=params, biases=biases)
         x0, sig0, q = np.delete(x0, j), np.delete(sig0, j), q[:j] + q[j + 1:]
         Z[:, channels.index("accel_y")] -= b
-        fixed_bias["accel_y"] = (b, sd, "estimated over the window in a first filter pass (no pad samples) and removed "
+        fixed_bias["accel_y"] = (b, sd, "estimated over the window in a first filter pass (no pad measurement) and removed "
                                         "from the readings")
         bias_prior.pop("accel_y")
         result = run_filter(layout, x0, sig0, q, Z)

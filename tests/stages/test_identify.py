@@ -283,3 +283,25 @@ def test_without_pad_samples_the_normal_accelerometer_bias_comes_from_a_first_pa
     assert b["value"] == pytest.approx(-0.3, abs=0.05) and 0 < b["std"] < 0.05
     acc = accuracy_against_truth(pd.read_parquet(path), r.columns, r.metadata, v.reference_length)
     assert acc["cl_rms"] <= 0.05, f"expected the cl RMS error within 5 % of its RMS, but got {100 * acc['cl_rms']:.1f} %"
+
+
+@pytest.mark.parametrize("pad_time", [0.0, 2.0])
+def test_without_a_pitch_channel_the_gyro_bias_is_measured_on_the_pad_or_else_estimated(tmp_path, pad_time):
+    import dataclasses
+
+    from rocketid_cli.stages.campaign import case_vehicle
+    from rocketid_cli.stages.common import accuracy_against_truth
+
+    v = case_vehicle(default_vehicle(), {"sensors.accel_x.bias": 0.4, "sensors.accel_y.bias": -0.3,
+                                         "sensors.pitch_rate.bias": 0.005})
+    v = dataclasses.replace(v, launch=dataclasses.replace(v.launch, pad_time=pad_time))
+    path = tmp_path / "f.parquet"
+    sim.run(path, v, [], seed=5, rate_hz=25.0)
+    src = _drop(path, tmp_path / "nopitch.parquet", ["pitch"])
+    r, _ = stage.identify(src)
+    gyro = r.metadata["biases"]["pitch_rate"]
+    assert gyro["source"] == ("estimated in flight" if pad_time == 0 else "measured on the pad and removed from the readings")
+    assert gyro["value"] == pytest.approx(0.005, abs=0.001)
+    assert r.metadata["biases"]["accel_y"]["value"] == pytest.approx(-0.3, abs=0.05)
+    acc = accuracy_against_truth(pd.read_parquet(path), r.columns, r.metadata, v.reference_length)
+    assert acc["cl_rms"] <= 0.05, f"expected the cl RMS error within 5 % of its RMS, but got {100 * acc['cl_rms']:.1f} %"

@@ -60,6 +60,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         chosen, reason, corr = choose_model(frame, in_window, model, vehicle)
     except InputError as exc:
         raise InputError(exc.detail, file=telemetry_path, column=exc.column) from None
+    if model == "auto" and chosen == "lumped":
+        return _collinear_choice(reason, telemetry_path, vehicle_path, start, end, estimate_bias, tuning_path, progress, smooth)
     sub = frame[in_window].reset_index(drop=True)
     t = sub["time"].to_numpy(dtype=float)
     has_elevator = present(sub, "elevator")
@@ -253,6 +255,51 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     settings_meta = {"model": model, "start": start, "end": end, "estimate_bias": estimate_bias, "smooth": smooth,
                      "vehicle": None if vehicle_path is None else str(vehicle_path), "tuning": None if tuning_path is None else str(tuning_path)}
     return IdentifyResult(columns=columns, metadata=metadata, warnings=warnings, settings=settings_meta), vehicle_inputs
+
+
+LUMPED_FIT = 1.05  # auto keeps the lumped model while its a_y innovations' RMS is within this factor of the full model's
+
+
+def _collinear_choice(reason, telemetry_path, *args) -> tuple[IdentifyResult, list]:
+    """Where alpha and the elevator move together (|r| > COLLINEAR) auto fits both the lumped
+    and the full model, and keeps the lumped one unless its lift fits the normal accelerometer
+    worse: its a_y innovations' RMS (after the first 5 s) more than LUMPED_FIT times the full
+    model's. On the paper's collinear segment the two fit a_y alike (ratio 0.98-1.00); where
+    the flight still separates alpha from the elevator the lumped lift, cl_alpha* alpha, leaves
+    the elevator's own part out (ratio 1.07-1.20, and a cl RMS error two to five times the
+    full model's)."""
+    fits, failed = {}, {}
+    for m in ("lumped", "full"):
+        try:
+            fits[m] = identify(telemetry_path, args[0], m, *args[1:])
+        except WorkFailed as exc:
+            failed[m] = exc
+    if not fits:
+        raise failed["lumped"]
+
+    def rms(result):
+        c = result.columns
+        k = c["time"] >= c["time"][0] + 5.0
+        return float(np.sqrt(np.nanmean(c["innov_accel_y"][k] ** 2)))
+
+    if len(fits) == 2:
+        a_y = {m: rms(fits[m][0]) for m in fits}
+        ratio = a_y["lumped"] / a_y["full"]
+        pick = "lumped" if ratio <= LUMPED_FIT else "full"
+        why = (f"; the lumped model's a_y innovations are {ratio:.2f} times the full model's RMS "
+               f"({a_y['lumped']:.4f} against {a_y['full']:.4f} m/s²), " +
+               ("so the lumped model" if pick == "lumped" else
+                f"over {LUMPED_FIT:g}: the flight still separates them, so the full model"))
+    else:
+        pick = next(iter(fits))
+        other = "full" if pick == "lumped" else "lumped"
+        a_y, why = None, f"; the {other} model diverged ({failed[other].detail}), so the {pick} model"
+    result, inputs_ = fits[pick]
+    head = reason.split(", so the lumped model")[0]
+    result.metadata["model_reason"] = head + why
+    result.metadata["model_comparison"] = {"accel_y_innovation_rms": a_y, "threshold": LUMPED_FIT}
+    result.settings["model"] = "auto"
+    return result, inputs_
 
 
 EARLY_SPIKE_SIGMAS = 10.0

@@ -305,3 +305,24 @@ def test_without_a_pitch_channel_the_gyro_bias_is_measured_on_the_pad_or_else_es
     assert r.metadata["biases"]["accel_y"]["value"] == pytest.approx(-0.3, abs=0.05)
     acc = accuracy_against_truth(pd.read_parquet(path), r.columns, r.metadata, v.reference_length)
     assert acc["cl_rms"] <= 0.05, f"expected the cl RMS error within 5 % of its RMS, but got {100 * acc['cl_rms']:.1f} %"
+
+
+def test_auto_keeps_the_lumped_model_only_where_it_fits_a_y_as_well_as_the_full_one(flight, tmp_path):
+    # The paper's collinear segment (to the guidance switch): both models fit a_y alike, so lumped.
+    r, _ = stage.identify(flight, end=25.0)
+    m = r.metadata
+    rms = m["model_comparison"]["accel_y_innovation_rms"]
+    assert m["model"] == "lumped" and rms["lumped"] <= 1.05 * rms["full"] and "so the lumped model" in m["model_reason"]
+    assert r.settings["model"] == "auto"
+    # A heavier, slower vehicle: alpha and the elevator move together over the window too
+    # (|r| > 0.9), but the flight still separates them and the lumped lift misfits a_y.
+    text = default_vehicle_text()
+    for key, value in (("mass", 19.0), ("inertia", 2.3), ("reference_area", 0.0085)):
+        text = re.sub(rf"^{key} = [^#\n]*", f"{key} = {value} ", text, count=1, flags=re.M)
+    path = tmp_path / "heavy.parquet"
+    sim.run(path, vehicle_from_text(text), [], seed=3, rate_hz=25.0)
+    r, _ = stage.identify(path)
+    m = r.metadata
+    rms = m["model_comparison"]["accel_y_innovation_rms"]
+    assert abs(m["alpha_elevator_correlation"]) > 0.9
+    assert m["model"] == "full" and rms["lumped"] > 1.05 * rms["full"] and "still separates them" in m["model_reason"]

@@ -106,19 +106,30 @@ def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
 SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
 
 
-def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS):
+def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS, reach: int = 3):
     """Return a mask of the readings of ``y`` that may be isolated spikes: more than
-    ``sigmas`` noise sigmas from the mean of the two neighbours, which agree with each other
-    to within half that distance (the reading jumps and comes back). A step is kept; a
-    doublet's half one sample long is not, and :func:`felt` tells those apart."""
+    ``sigmas`` noise sigmas from the line between their neighbours, which agree with each
+    other to within half that distance (per two samples: the reading jumps and comes back). A neighbour lost
+    to a dropout is the nearest reading on its side within ``reach`` samples, so a spike
+    beside a dropout is found too. A step is kept; a doublet's half one sample long is not,
+    and :func:`felt` tells those apart."""
     y = np.asarray(y, dtype=float)
-    mask = np.zeros(y.size, dtype=bool)
-    if y.size < 3:
+    n = y.size
+    mask = np.zeros(n, dtype=bool)
+    if n < 3:
         return mask
-    before, here, after = y[:-2], y[1:-1], y[2:]
-    dev = np.abs(here - 0.5 * (before + after))
-    with np.errstate(invalid="ignore"):
-        mask[1:-1] = (dev > sigmas * noise_sigma) & (np.abs(after - before) < 0.5 * dev)
+    idx = np.arange(n)
+    ok = np.isfinite(y)
+    # the nearest finite reading before and after each sample (-1 and n where there is none)
+    prev = np.maximum.accumulate(np.where(ok, idx, -1))
+    prev = np.concatenate([[-1], prev[:-1]])
+    nxt = np.minimum.accumulate(np.where(ok, idx, n)[::-1])[::-1]
+    nxt = np.concatenate([nxt[1:], [n]])
+    k = np.flatnonzero(ok & (prev >= 0) & (nxt < n) & (idx - prev <= reach) & (nxt - idx <= reach))
+    a, b = prev[k], nxt[k]
+    line = y[a] + (y[b] - y[a]) * (k - a) / (b - a)
+    dev = np.abs(y[k] - line)
+    mask[k] = (dev > sigmas * noise_sigma) & (np.abs(y[b] - y[a]) * 2.0 / (b - a) < 0.5 * dev)
     return mask
 
 

@@ -50,3 +50,15 @@ def test_a_noiseless_input_is_left_as_it_is():
 def test_the_one_dimensional_search_finds_an_interior_and_an_edge_minimum():
     assert abs(inputs._argmin(lambda x: (x - 3.3) ** 2, -7.0, 21.0) - 3.3) < 0.02
     assert abs(inputs._argmin(lambda x: x, -7.0, 21.0) - -7.0) < 0.02
+
+
+def test_spikes_are_found_beside_dropouts_and_steps_and_slopes_are_kept():
+    rng = np.random.default_rng(2)
+    y = 0.3 * np.arange(200.0) + rng.normal(0.0, 0.01, 200)  # a steady slope
+    y[100:] += 5.0  # a step
+    y[[40, 60, 150]] += 2.0  # spikes: alone, beside one dropout, beside two
+    y[[61, 148, 149]] = np.nan
+    found = inputs.isolated_spikes(y, 0.01, 10.0)
+    assert set(np.flatnonzero(found)) == {40, 60, 150}
+    y[[40, 60, 150]] -= 2.0
+    assert not inputs.isolated_spikes(y, 0.01, 10.0).any()

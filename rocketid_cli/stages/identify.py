@@ -175,9 +175,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     fast = (f"the elevator reverses within two samples at {100 * reversals:.0f} % of them: it moves faster than "
             f"this {1 / float(np.median(np.diff(t))):.3g} Hz log resolves, and the filter holds it over each interval")
 
-    def run_filter(layout, x0, sig0, q, Z):
+    def run_filter(layout, x0, sig0, q, Z, keep_covariance=smooth):
         result = ukf_filter.run(layout, airframe, t, Z, channels, elevator, mass, x0, np.diag(sig0**2), np.diag(np.square(q)),
-                                R_diag, settings, progress, keep_covariance=smooth, manoeuvre=moved)
+                                R_diag, settings, progress, keep_covariance=keep_covariance, manoeuvre=moved)
         if result.diverged_at is not None:
             hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
             if reversals > FAST_ELEVATOR:
@@ -186,8 +186,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
                              f"({hint})", file=telemetry_path)
         return result
 
-    result = run_filter(layout, x0, sig0, q, Z)
-    if "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic":
+    first_pass = "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic"
+    result = run_filter(layout, x0, sig0, q, Z, keep_covariance=smooth and not first_pass)
+    if first_pass:
         # No pad measurement: the normal accelerometer's bias state settles only once the flight
         # separates alpha from the elevator (after a guidance switch, or with doublets), and
         # until then trades against the lift. Its final estimate is removed from the readings,

@@ -6,6 +6,8 @@ paper's 2 % force figure; the parameter references are the least-squares fit of 
 coefficients to the model structure over the same samples (the paper's reference value).
 """
 
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -102,3 +104,25 @@ def test_lumped_model_recovers_cl_alpha_star(tmp_path):
         ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
         errors.append(100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1))
     assert max(errors) <= 3.0, f"expected cl_alpha_star within 3 % on each of these seeds, but got {errors}"
+
+
+# A flight flown for identification: 9 deg doublets every 0.75 s of the coast (clear of the
+# guidance switch), logged at 100 Hz. There alpha reaches 7.5 deg and alpha² carries enough of
+# the drag for cd_alpha2 too (its final sigma about 5 %).
+DESIGNED_TIMES = tuple(float(x) for x in np.round(np.r_[np.arange(6.5, 22.0, 0.75), np.arange(25.5, 35.0, 0.75)], 3))
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_flight_flown_for_identification_meets_six_percent_on_every_parameter(tmp_path, seed):
+    v = default_vehicle()
+    v = dataclasses.replace(v, excitation=dataclasses.replace(v.excitation, amplitude_deg=9.0, times=DESIGNED_TIMES))
+    path = tmp_path / "designed.parquet"
+    simulate.run(path, v, [], seed=seed, rate_hz=100.0, excitation=True)
+    result, _ = identify.identify(path)
+    telemetry = pd.read_parquet(path)
+    acc = accuracy_against_truth(telemetry, result.columns, result.metadata, v.reference_length)
+    assert 100 * acc["cd_p95"] <= 2.0 and 100 * acc["cl_rms"] <= 5.0, acc
+    ref = _reference(telemetry, result)
+    errors = {p: 100 * abs(_mean_estimate(result, p) / ref[p] - 1) for p in result.metadata["parameters"]}
+    assert set(errors) == {"cl_alpha", "cl_delta_e", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q"}
+    assert max(errors.values()) <= 6.0, f"expected every parameter within 6 % of its reference, but got {errors}"

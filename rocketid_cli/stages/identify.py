@@ -449,8 +449,8 @@ def _summary(layout, result, t):
         "correlation": {"names": est, "matrix": sub.tolist()},
         "high_correlations": pairs,
         "converged_at": converged_at,
-        "converged_definition": (f"the first time from which each of {', '.join(force) or 'no parameter'} (the force parameters "
-                                 f"with final relative sigma under {100 * CONVERGED_SIGMA:g} %) keeps its relative sigma under "
+        "converged_definition": (f"the first time from which each of {', '.join(force) or 'no parameter'}, the force parameters "
+                                 f"with final relative sigma under {100 * CONVERGED_SIGMA:g} %, keeps its relative sigma under "
                                  f"{100 * CONVERGED_SIGMA:g} % to the end of the window and moves by less than "
                                  f"{100 * CONVERGED_BAND:g} % over the next {CONVERGED_HOLD:g} s"),
     }

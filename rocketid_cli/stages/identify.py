@@ -91,19 +91,17 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # the bias does not scale with the dynamic pressure as the lift does. Without a pitch
     # channel the gyro's bias is measured on the pad, else it is a state: the integrated rate
     # must agree with the flight path (from h and V) and alpha (from a_y).
-    bias_candidates = ["accel_x"] + (["pitch_rate"] if chosen != "drag" and "pitch" in channels else [])
     requested = () if estimate_bias is False else tuple(b for b in ("accel_x", "accel_y", "pitch_rate") if b in channels)
     pad = pad_biases(frame, meta, requested,
                      {c: R.get(c, NOISE_FLOOR[c]) for c in MEASURED},
                      np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None)
-    if chosen != "drag" and "accel_y" not in pad:
-        bias_candidates.append("accel_y")
-    if chosen != "drag" and "pitch_rate" not in bias_candidates and "pitch_rate" not in pad:
-        bias_candidates.append("pitch_rate")
-    if estimate_bias is False:
-        biases = ()
-    else:
-        biases = tuple(b for b in bias_candidates if b in channels)
+    states = ["accel_x"]
+    if chosen != "drag":
+        if "pitch" in channels or "pitch_rate" not in pad:
+            states.append("pitch_rate")
+        if "accel_y" not in pad:
+            states.append("accel_y")
+    biases = () if estimate_bias is False else tuple(b for b in states if b in channels)
     layout = idmodels.Layout(model=chosen, params=params, biases=biases)
 
     # Priors: the tuning file, else the vehicle's table at the window's start, else generic.

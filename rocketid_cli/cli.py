@@ -123,7 +123,7 @@ def identify(
     start: Optional[float] = typer.Option(None, "--start", help="Window start, s (default: 0.5 s after burnout)."),
     end: Optional[float] = typer.Option(None, "--end", help="Window end, s (default: the end of useful data)."),
     estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias",
-                                                 help="Sensor bias states (default: on where the channels make them observable)."),
+                                                 help="Sensor bias states and the altitude's delay state (default: on where the channels make them observable)."),
     tuning: Optional[Path] = typer.Option(None, "--tuning", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
     smooth: bool = typer.Option(False, "--smooth", help="Also run an unscented RTS smoother (offline); reported apart."),
     quiet: bool = QuietOpt,
@@ -149,6 +149,8 @@ def identify(
             _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
         for name, b in m["biases"].items():
             _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
+        for name, d in m.get("delays", {}).items():
+            _say(quiet, f"  delay {name:8s} {d['value']:10.4g} ± {d['std']:.3g} s  ({d['source']})")
         if m["smoothed"]:
             _say(quiet, "smoothed (offline, window mean):")
             for name, p in m["smoothed"]["parameters"].items():

@@ -110,7 +110,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     x, P = np.array(x0, dtype=float), np.array(P0, dtype=float)
     carry = np.array([0.0, 0.0, np.nan, 0.0])
     rejected_since = np.full(m, np.nan)
-    state_index, bias_index = idmodels._channel_indices(layout, channels)
+    state_index, bias_index, delay_index = idmodels._channel_indices(layout, channels)
     model = idmodels._args(layout, airframe)
     limits = np.array([settings.max_substep, settings.gate, settings.gate_after, settings.gate_release,
                        settings.divergence_nis, settings.divergence_time])
@@ -122,7 +122,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     for k0 in range(0, K, CHUNK):
         try:
             status, value = _run_steps(
-                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index,
+                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index, delay_index,
                 *model, xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry)
         except np.linalg.LinAlgError as exc:  # the innovation covariance became singular
             status, why = _BROKE_DOWN, str(exc)
@@ -167,7 +167,7 @@ def _record_repair(repair_log, carry, step, kind, amount):
 
 @kernel
 def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
-               n_dyn, slots, drag_model, area, length, inertia, site,
+               delay_index, n_dyn, slots, drag_model, area, length, inertia, site,
                xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry):
     """Run steps k0..k1-1 of the filter (see :func:`run`); ``x``, ``P``, ``carry`` and the
     outputs are updated in place. Return (status, value): _OK, or why it stopped (the step
@@ -212,8 +212,8 @@ def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_di
             if kind == ukf.REPAIR_FAILED:
                 return _BROKE_DOWN, 1.0
             sigmas = ukf.sigma_points_k(x, L)
-            zs = idmodels.measure_points(sigmas, state_index[idx], bias_index[idx], elevator[k], mass[k], n_dyn, slots,
-                                         drag_model, area, length, inertia, site)
+            zs = idmodels.measure_points(sigmas, state_index[idx], bias_index[idx], delay_index[idx], elevator[k], mass[k],
+                                         n_dyn, slots, drag_model, area, length, inertia, site)
             z = np.empty(n_sel)
             R = np.zeros((n_sel, n_sel))
             for a in range(n_sel):

@@ -48,14 +48,20 @@ class Layout:
     model: str
     params: tuple  # parameter names carried (a subset of the model's, e.g. no delta_e terms without an elevator)
     biases: tuple  # measurement channels with a bias state
+    delays: tuple = ()  # measurement channels with a delay state (the altitude: a barometer lags)
 
     @property
     def dynamic(self) -> tuple:
         return DYNAMIC[self.model]
 
     @property
+    def extras(self) -> tuple:
+        """The states beyond the dynamic ones: the parameters, then the biases, then the delays."""
+        return self.params + tuple(f"bias_{b}" for b in self.biases) + tuple(f"delay_{d}" for d in self.delays)
+
+    @property
     def names(self) -> tuple:
-        return self.dynamic + self.params + tuple(f"bias_{b}" for b in self.biases)
+        return self.dynamic + self.extras
 
     @property
     def n(self) -> int:
@@ -85,9 +91,13 @@ def _slots(layout: Layout) -> np.ndarray:
 
 
 def _channel_indices(layout: Layout, channels) -> tuple:
-    """Return (what each channel reads: a state index or ACCEL_X/ACCEL_Y, its bias state or -1)."""
-    state, bias = [], []
+    """Return (what each channel reads: a state index or ACCEL_X/ACCEL_Y, its bias state or -1,
+    its delay state or -1)."""
+    state, bias, delay = [], [], []
     for ch in channels:
+        if ch in layout.delays and ch != "altitude":
+            raise ValueError(f"no delay model for channel {ch!r}")
+        delay.append(layout.index(f"delay_{ch}") if ch in layout.delays else -1)
         if ch == "accel_x":
             state.append(ACCEL_X)
         elif ch == "accel_y":
@@ -99,7 +109,7 @@ def _channel_indices(layout: Layout, channels) -> tuple:
         else:
             raise ValueError(f"no measurement model for channel {ch!r}")
         bias.append(layout.index(f"bias_{ch}") if ch in layout.biases else -1)
-    return np.array(state, dtype=np.int64), np.array(bias, dtype=np.int64)
+    return np.array(state, dtype=np.int64), np.array(bias, dtype=np.int64), np.array(delay, dtype=np.int64)
 
 
 def _args(layout: Layout, airframe: Airframe) -> tuple:
@@ -199,8 +209,11 @@ def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, are
 
 
 @kernel
-def measure_points(X, state_index, bias_index, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
-    """Return the predicted readings (N, m): a state, or the specific force (ACCEL_X, ACCEL_Y), plus its bias."""
+def measure_points(X, state_index, bias_index, delay_index, elevator, mass, n_dyn, slots, drag_model, area, length, inertia,
+                   site):
+    """Return the predicted readings (N, m): a state, or the specific force (ACCEL_X, ACCEL_Y), plus its bias;
+    an altitude with a delay state tau reads h - tau dh/dt = h - tau V sin(gamma), what a sensor
+    that lags by tau reads to first order."""
     n_points, m = X.shape[0], state_index.size
     out = np.empty((n_points, m))
     need_loads = False
@@ -220,6 +233,9 @@ def measure_points(X, state_index, bias_index, elevator, mass, n_dyn, slots, dra
             value = ax if s == ACCEL_X else (ay if s == ACCEL_Y else row[s])
             if bias_index[c] >= 0:
                 value += row[bias_index[c]]
+            if delay_index[c] >= 0:
+                gamma = row[2] if drag_model else row[2] - row[3]
+                value -= row[delay_index[c]] * row[1] * np.sin(gamma)
             out[i, c] = value
     return out
 
@@ -250,8 +266,8 @@ def propagate(layout: Layout, X, dt, n_sub, elevator, mass, airframe: Airframe):
 
 def measure(layout: Layout, X, channels, elevator, mass, airframe: Airframe):
     """Return the predicted readings of ``channels`` at sigma points ``X``, shape (N, len(channels))."""
-    state_index, bias_index = _channel_indices(layout, channels)
-    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, float(elevator), float(mass),
+    state_index, bias_index, delay_index = _channel_indices(layout, channels)
+    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, delay_index, float(elevator), float(mass),
                           *_args(layout, airframe))
 
 

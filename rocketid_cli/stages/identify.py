@@ -102,7 +102,12 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         if "accel_y" not in pad:
             states.append("accel_y")
     biases = () if estimate_bias is False else tuple(b for b in states if b in channels)
-    layout = idmodels.Layout(model=chosen, params=params, biases=biases)
+    # A barometer lags (its port, its filter): the altitude's delay is a state, read as
+    # h - tau dh/dt, where the pitch and lift pin the flight path (not in the drag model,
+    # whose free flight path takes up a lag: 0.055 s found of 0.2). Off with the biases
+    # (--no-estimate-bias).
+    delays = ("altitude",) if estimate_bias is not False and chosen != "drag" and "altitude" in channels else ()
+    layout = idmodels.Layout(model=chosen, params=params, biases=biases, delays=delays)
 
     # Priors: the tuning file, else the vehicle's table at the window's start, else generic.
     h0_site = float(np.nanmedian(sub["altitude"].to_numpy(dtype=float)[:3]))
@@ -141,12 +146,14 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             bias_prior[b] = (0.0, BIAS_PRIOR[b], "generic")
     bias_sigma = {b: bias_prior[b][1] for b in biases}
 
-    x0 = np.concatenate([x_dyn, [priors[p][0][0] for p in params], [bias_prior[b][0] for b in biases]])
-    sig0 = np.concatenate([s_dyn, [priors[p][0][1] for p in params], [bias_sigma[b] for b in biases]])
+    x0 = np.concatenate([x_dyn, [priors[p][0][0] for p in params], [bias_prior[b][0] for b in biases], [0.0] * len(delays)])
+    sig0 = np.concatenate([s_dyn, [priors[p][0][1] for p in params], [bias_sigma[b] for b in biases],
+                           [DELAY_PRIOR] * len(delays)])
     walk_frac = float(tuning.get("process", {}).get("parameters", PARAM_WALK))
     q = [float(tuning.get("process", {}).get(s, STATE_WALK[s])) for s in layout.dynamic]
     q += [walk_frac * max(abs(priors[p][0][0]), PRIOR_FLOOR[p]) for p in params]
     q += [BIAS_WALK[b] for b in biases]
+    q += [DELAY_WALK] * len(delays)
     filter_tuning = dict(tuning.get("filter", {}))
     smooth_elevator = filter_tuning.pop("elevator_smoothing", True)
     elevator_lag = float(filter_tuning.pop("elevator_lag", inputs.DEFAULT_LAG))
@@ -184,22 +191,37 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
                              f"({hint})", file=telemetry_path)
         return result
 
-    first_pass = "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic"
-    result = run_filter(layout, x0, sig0, q, Z, keep_covariance=smooth and not first_pass)
-    if first_pass:
-        # No pad measurement: the normal accelerometer's bias state settles only once the flight
-        # separates alpha from the elevator (after a guidance switch, or with doublets), and
-        # until then trades against the lift. Its final estimate is removed from the readings,
-        # as a pad measurement would be, and the filter run again without the state.
-        j = layout.index("bias_accel_y")
-        b, sd = float(result.x[-1, j]), float(result.std[-1, j])
-        biases = tuple(x for x in biases if x != "accel_y")
-        layout = idmodels.Layout(model=chosen, params=params, biases=biases)
-        x0, sig0, q = np.delete(x0, j), np.delete(sig0, j), q[:j] + q[j + 1:]
-        Z[:, channels.index("accel_y")] -= b
-        fixed_bias["accel_y"] = (b, sd, "estimated over the window in a first filter pass (no pad measurement) and removed "
-                                        "from the readings")
-        bias_prior.pop("accel_y")
+    # A first pass decides two states: the normal accelerometer's bias without a pad
+    # measurement, and the altitude's delay. The bias state settles only once the flight
+    # separates alpha from the elevator (after a guidance switch, or with doublets), and until
+    # then trades against the lift: its final estimate is removed from the readings, as a pad
+    # measurement would be. A delay within DELAY_SIGNIFICANT sigmas of zero is dropped: the
+    # state would only trade against the flight path (at 10 Hz it moved cm_alpha by 2 points).
+    # The filter then runs again without them.
+    y_pass = "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic"
+    probe = bool(delays)
+    result = run_filter(layout, x0, sig0, q, Z, keep_covariance=smooth and not (y_pass or probe))
+    delay_record = {}
+    if delays:
+        j = layout.index("delay_altitude")
+        tau, sd = float(result.x[-1, j]), float(result.std[-1, j])
+        if abs(tau) <= DELAY_SIGNIFICANT * sd:
+            delay_record["altitude"] = {"value": tau, "std": sd, "unit": "s", "source": (
+                f"estimated in a first filter pass; within {DELAY_SIGNIFICANT:g} sigma of zero, so not carried")}
+            delays = ()
+    drop = [layout.index(n) for n in layout.extras if (n == "bias_accel_y" and y_pass) or (n.startswith("delay_") and not delays)]
+    if drop:
+        if y_pass:
+            j = layout.index("bias_accel_y")
+            b, sd = float(result.x[-1, j]), float(result.std[-1, j])
+            biases = tuple(x for x in biases if x != "accel_y")
+            Z[:, channels.index("accel_y")] -= b
+            fixed_bias["accel_y"] = (b, sd, "estimated over the window in a first filter pass (no pad measurement) and "
+                                            "removed from the readings")
+            bias_prior.pop("accel_y")
+        layout = idmodels.Layout(model=chosen, params=params, biases=biases, delays=delays)
+        x0, sig0 = np.delete(x0, drop), np.delete(sig0, drop)
+        q = [v for i, v in enumerate(q) if i not in drop]
         result = run_filter(layout, x0, sig0, q, Z)
     Q_rate = np.diag(np.square(q))
     if reversals > FAST_ELEVATOR:
@@ -229,6 +251,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         "biases": {**{b: {**summary["parameters"].pop(f"bias_{b}"), "source": "estimated in flight"} for b in biases},
                    **{b: {"value": v, "std": sd, "source": src} for b, (v, sd, src) in fixed_bias.items()}},
         "bias_estimation": "on" if biases or fixed_bias else "off",
+        "delays": {**delay_record, **{d: {**summary["parameters"].pop(f"delay_{d}"), "unit": "s", "source": "estimated in flight"}
+                                      for d in delays}},
         "channels": channels,
         "tuning": {
             "measurement_noise": {c: {"sigma": R[c], "unit": UNITS[c], "source": noise_source[c]} for c in channels},
@@ -302,6 +326,9 @@ def _collinear_choice(reason, telemetry_path, *args) -> tuple[IdentifyResult, li
 
 
 EARLY_SPIKE_SIGMAS = 10.0
+DELAY_PRIOR = 0.3  # s, one sigma of the altitude channel's delay before the flight says
+DELAY_WALK = 1e-4  # s per sqrt(s): the delay is the sensor's, and steady
+DELAY_SIGNIFICANT = 3.0  # a first pass's delay within this many sigmas of zero is not carried
 
 
 def _early_spikes(Z, t, channels, R, gate_after, moved=None) -> dict:
@@ -371,7 +398,7 @@ def _columns(layout, result, t, elevator, mass, airframe, channels):
     for name in layout.dynamic:
         cols[name] = x[:, layout.index(name)]
     cols["flight_path"] = idmodels.flight_path(layout, x)
-    for name in layout.params + tuple(f"bias_{b}" for b in layout.biases):
+    for name in layout.extras:
         cols[name] = x[:, layout.index(name)]
         cols[f"{name}_std"] = s[:, layout.index(name)]
     cl, cd, cm = idmodels.coefficients(layout, x, elevator, airframe)
@@ -394,10 +421,10 @@ def _smoothed(layout, x_s, s_s, t, elevator, airframe, columns):
     The summary gives each parameter's smoothed estimate averaged over the window (a constant
     parameter's best offline value) with the mean of its smoothed sigma.
     """
-    for name in layout.dynamic + layout.params + tuple(f"bias_{b}" for b in layout.biases):
+    for name in layout.names:
         i = layout.index(name)
         columns[f"smoothed_{name}"] = x_s[:, i]
-        if name in layout.params or name.startswith("bias_"):
+        if name not in layout.dynamic:
             columns[f"smoothed_{name}_std"] = s_s[:, i]
     cl, cd, cm = idmodels.coefficients(layout, x_s, elevator, airframe)
     columns["smoothed_cd"] = cd
@@ -406,7 +433,7 @@ def _smoothed(layout, x_s, s_s, t, elevator, airframe, columns):
     return {
         "method": "unscented Rauch-Tung-Striebel smoother over the filter's history (offline; the online filter above is the paper's method)",
         "parameters": {name: {"value": float(np.mean(x_s[:, layout.index(name)])), "std": float(np.mean(s_s[:, layout.index(name)]))}
-                       for name in layout.params + tuple(f"bias_{b}" for b in layout.biases)},
+                       for name in layout.extras},
     }
 
 
@@ -415,7 +442,7 @@ def _summary(layout, result, t):
     P = result.P_final
     d = np.sqrt(np.maximum(np.diag(P), 1e-300))
     corr = P / np.outer(d, d)
-    est = [n for n in layout.params + tuple(f"bias_{b}" for b in layout.biases)]
+    est = list(layout.extras)
     idx = [layout.index(n) for n in est]
     params = {}
     for n, i in zip(est, idx):

@@ -72,7 +72,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
         "window": w, "converged_at": imeta.get("converged_at"), "converged_definition": imeta.get("converged_definition"),
-        "parameters": imeta["parameters"], "biases": imeta.get("biases", {}),
+        "parameters": imeta["parameters"], "biases": imeta.get("biases", {}), "delays": imeta.get("delays", {}),
         "high_correlations": imeta.get("high_correlations", []),
         "reconstruction": {"switch_time": rmeta["switch_time"], "switch_source": rmeta["switch_source"], "mode": rmeta["mode"],
                            "metrics": rmeta["metrics"], "events": rmeta["events"], "verdict": rmeta.get("verdict")},

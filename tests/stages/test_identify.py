@@ -326,3 +326,24 @@ def test_auto_keeps_the_lumped_model_only_where_it_fits_a_y_as_well_as_the_full_
     rms = m["model_comparison"]["accel_y_innovation_rms"]
     assert abs(m["alpha_elevator_correlation"]) > 0.9
     assert m["model"] == "full" and rms["lumped"] > 1.05 * rms["full"] and "still separates them" in m["model_reason"]
+
+
+def test_a_lagging_barometer_is_found_and_a_prompt_one_is_left_alone(tmp_path):
+    # The altitude channel 0.2 s late (a barometer's port and filter): without the delay state
+    # the 10 Hz flight's cd 95th percentile was 9.7 % and its cl RMS 16 %.
+    from rocketid_cli.stages.campaign import case_vehicle
+    from rocketid_cli.stages.common import accuracy_against_truth
+
+    late = tmp_path / "late.parquet"
+    sim.run(late, case_vehicle(default_vehicle(), {"sensors.altitude.delay": 0.2}), [], seed=11)
+    r, _ = stage.identify(late)
+    d = r.metadata["delays"]["altitude"]
+    assert d["source"] == "estimated in flight" and "delay_altitude" in r.columns
+    assert d["value"] == pytest.approx(0.2, abs=0.03) and d["std"] < 0.01
+    acc = accuracy_against_truth(pd.read_parquet(late), r.columns, r.metadata, 1.6)
+    assert acc["cd_p95"] <= 0.03 and acc["cl_rms"] <= 0.05, acc
+    prompt = tmp_path / "prompt.parquet"
+    sim.run(prompt, default_vehicle(), [], seed=11)
+    r, _ = stage.identify(prompt)
+    d = r.metadata["delays"]["altitude"]
+    assert "not carried" in d["source"] and abs(d["value"]) <= 3 * d["std"] and "delay_altitude" not in r.columns

@@ -24,6 +24,17 @@ def test_measurement_model_is_the_contract_specific_force():
     np.testing.assert_allclose(z, [ax + 0.2, ay, 1000.0, 0.01], rtol=1e-12)
 
 
+def test_a_delayed_altitude_reads_the_altitude_a_delay_ago_to_first_order():
+    # h - tau V sin(gamma), gamma = pitch - alpha; the delay state sits after the biases.
+    layout = idmodels.Layout("full", aero.FULL, ("accel_x",), ("altitude",))
+    assert layout.names[-2:] == ("bias_accel_x", "delay_altitude")
+    X = np.concatenate([_state(), [[0.2, 0.25]]], axis=1)
+    z = idmodels.measure(layout, X, ["altitude", "velocity"], 0.01, 12.0, AIRFRAME)[0]
+    np.testing.assert_allclose(z, [1000.0 - 0.25 * 150.0 * np.sin(0.9 - 0.03), 150.0], rtol=1e-12)
+    with pytest.raises(ValueError, match="no delay model"):
+        idmodels.measure(idmodels.Layout("full", aero.FULL, (), ("velocity",)), _state(), ["velocity"], 0.0, 12.0, AIRFRAME)
+
+
 def test_propagation_is_vectorised_and_holds_the_parameters():
     layout = idmodels.Layout("full", aero.FULL, ())
     X = _state(5) + np.random.default_rng(0).normal(0, 0.01, (5, 12))

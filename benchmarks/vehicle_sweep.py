@@ -7,8 +7,8 @@ inertia x0.5-2 more, reference area x0.7-1.4, thrust scaled with the mass x0.85-
 truth that differs from its table (cd, cl, cm x0.85-1.15); and a log: 10, 20, 25, 50 or
 100 Hz, noise x0.5-2.5, constant biases (accel_x and accel_y 0.3 m/s², gyro 0.005 rad/s,
 one sigma), 0, 0.5 or 2 s of pad samples, doublets in 40 % of the cases, faults in 25 %
-(3 % dropouts and 1 % spikes in five channels), and the pitch and speed channels each
-removed in 30 %. Prints a line a case (the drag coefficient's median and 95th-percentile
+(3 % dropouts and 1 % spikes in five channels), the pitch and speed channels each
+removed in 30 %, and the altitude 0-0.3 s late (a barometer's lag) in half. Prints a line a case (the drag coefficient's median and 95th-percentile
 relative error and the lift coefficient's RMS error as a fraction of its RMS, from 8 s after
 the window starts), then a summary. Cases whose flight left the coefficient table (simulate
 warns: the truth is then held at the table's edge, beyond what the model describes) are
@@ -64,13 +64,17 @@ def draw_case(case: int):
         text += f"\n[sensors.{ch}]\nnoise = {sigma * noise:.6g}\nbias = {bias:.6g}\n"
         if faulty and ch in SPIKE_SIZE:
             text += f"dropout = 0.03\nspike = 0.01\nspike_size = {SPIKE_SIZE[ch]}\n"
-    vehicle = parse_vehicle(text, f"case {case}", lambda name: parse_aero_table(table, name))
     excite = bool(rng.random() < 0.4)
     truth = {k: round(float(rng.uniform(0.85, 1.15)), 3) for k in ("cd", "cl", "cm")}
     drop = [c for c in ("pitch", "velocity") if rng.random() < 0.3]
+    lag = float(rng.uniform(0.0, 0.3)) if rng.random() < 0.5 else 0.0  # drawn last: the draws above keep their values
+    text = text.replace(f"\n[sensors.altitude]\nnoise = {DEFAULT_NOISE['altitude'] * noise:.6g}\n",
+                        f"\n[sensors.altitude]\nnoise = {DEFAULT_NOISE['altitude'] * noise:.6g}\ndelay = {lag:.3f}\n")
+    vehicle = parse_vehicle(text, f"case {case}", lambda name: parse_aero_table(table, name))
     kw = dict(seed=case, rate_hz=rate, excitation=excite, truth_scale=",".join(f"{k}={v}" for k, v in truth.items()))
     desc = (f"case {case:3d}: {rate:3.0f} Hz, noise x{noise:.1f}, mass x{mass:.2f}, pad {pad:g} s"
-            f"{', doublets' if excite else ''}{', faults' if faulty else ''}{', no ' + ' or '.join(drop) if drop else ''}")
+            f"{', doublets' if excite else ''}{', faults' if faulty else ''}{', no ' + ' or '.join(drop) if drop else ''}"
+            f"{f', altitude {lag:.2f} s late' if lag else ''}")
     return vehicle, kw, drop, desc
 
 

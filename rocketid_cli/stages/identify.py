@@ -112,12 +112,22 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # Priors: the tuning file, else the vehicle's table at the window's start, else generic.
     h0_site = float(np.nanmedian(sub["altitude"].to_numpy(dtype=float)[:3]))
     boost = None
-    if not present(sub, "velocity") and meta.get("liftoff_time") is not None:
+    if meta.get("liftoff_time") is not None:
         burnout = meta.get("burnout_time") or events.detect_burnout(t_all, frame["accel_x"].to_numpy(dtype=float), meta["liftoff_time"])
         if burnout is not None:
             elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
             rail = vehicle.launch.rail_length if vehicle.launch_given else None
             boost = boost_reconstruction(frame, meta["liftoff_time"], burnout, w0, elevation, rail)
+    # A barometer that lags shows the boost late: where the boost fit finds a delay that
+    # explains the climb far better than none, the altitude readings are moved back by it.
+    boost_lag = None
+    if boost is not None and estimate_bias is not False and boost[2] >= BOOST_LAG_MIN and boost[3] < BOOST_LAG_FIT * boost[4]:
+        boost_lag = boost[2]
+        h_all = frame["altitude"].to_numpy(dtype=float)
+        good = np.isfinite(h_all)
+        shifted = np.interp(t + boost_lag, t_all[good], h_all[good], right=np.nan)
+        shifted[~np.isfinite(sub["altitude"].to_numpy(dtype=float))] = np.nan  # a missing reading stays missing
+        sub["altitude"] = shifted
     x_dyn, s_dyn = initial_state(layout, sub, 0, min(t.size, int(np.searchsorted(t, t[0] + 2.0))), R.get("altitude", 1.0), boost)
     mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
@@ -196,7 +206,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # separates alpha from the elevator (after a guidance switch, or with doublets), and until
     # then trades against the lift: its final estimate is removed from the readings, as a pad
     # measurement would be. A delay within DELAY_SIGNIFICANT sigmas of zero is dropped: the
-    # state would only trade against the flight path (at 10 Hz it moved cm_alpha by 2 points).
+    # state would only trade against the flight path (at 10 Hz it moved cm_alpha by 2 points);
+    # so is a significant lead, which a barometer cannot have (there the state took up faults
+    # or a missing speed channel: -0.01 to -0.05 s on flights with no delay).
     # The filter then runs again without them.
     y_pass = "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic"
     probe = bool(delays)
@@ -205,9 +217,12 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     if delays:
         j = layout.index("delay_altitude")
         tau, sd = float(result.x[-1, j]), float(result.std[-1, j])
-        if abs(tau) <= DELAY_SIGNIFICANT * sd:
-            delay_record["altitude"] = {"value": tau, "std": sd, "unit": "s", "source": (
-                f"estimated in a first filter pass; within {DELAY_SIGNIFICANT:g} sigma of zero, so not carried")}
+        # a lead is no barometer's; after a boost shift the residual may be either sign
+        lead = tau < -DELAY_SIGNIFICANT * sd and (boost_lag or 0.0) + tau < 0
+        if abs(tau) <= DELAY_SIGNIFICANT * sd or lead:
+            why = "a lead, not a lag," if lead else f"within {DELAY_SIGNIFICANT:g} sigma of zero,"
+            delay_record["altitude"] = {"value": tau, "std": sd, "unit": "s",
+                                        "source": f"estimated in a first filter pass; {why} so not carried"}
             delays = ()
     drop = [layout.index(n) for n in layout.extras if (n == "bias_accel_y" and y_pass) or (n.startswith("delay_") and not delays)]
     if drop:
@@ -251,8 +266,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         "biases": {**{b: {**summary["parameters"].pop(f"bias_{b}"), "source": "estimated in flight"} for b in biases},
                    **{b: {"value": v, "std": sd, "source": src} for b, (v, sd, src) in fixed_bias.items()}},
         "bias_estimation": "on" if biases or fixed_bias else "off",
-        "delays": {**delay_record, **{d: {**summary["parameters"].pop(f"delay_{d}"), "unit": "s", "source": "estimated in flight"}
-                                      for d in delays}},
+        "delays": _delay_record(delay_record, {d: summary["parameters"].pop(f"delay_{d}") for d in delays}, boost_lag),
         "channels": channels,
         "tuning": {
             "measurement_noise": {c: {"sigma": R[c], "unit": UNITS[c], "source": noise_source[c]} for c in channels},
@@ -328,7 +342,27 @@ def _collinear_choice(reason, telemetry_path, *args) -> tuple[IdentifyResult, li
 EARLY_SPIKE_SIGMAS = 10.0
 DELAY_PRIOR = 0.3  # s, one sigma of the altitude channel's delay before the flight says
 DELAY_WALK = 1e-4  # s per sqrt(s): the delay is the sensor's, and steady
-DELAY_SIGNIFICANT = 3.0  # a first pass's delay within this many sigmas of zero is not carried
+BOOST_LAG_MIN = 0.02  # s: a boost-fitted barometer delay under this is left to the delay state
+BOOST_LAG_FIT = 0.5  # ... and one is used only where it halves the boost fit's RMS residual
+DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag of more than this many sigmas
+
+
+def _delay_record(probed, carried, boost_lag) -> dict:
+    """The metadata's ``delays``: {channel: value (s), std, unit, source} from the first pass's
+    probe of a dropped delay state (``probed``), the final estimate of a carried one
+    (``carried``) and the delay fitted to the boost that was taken out of the altitude first."""
+    out = {}
+    for ch, p in {**probed, **carried}.items():
+        out[ch] = {"value": p["value"], "std": p["std"], "unit": "s",
+                   "source": p.get("source", "estimated in flight")}
+    if boost_lag is not None:
+        a = out.get("altitude")
+        state = ("" if a is None else f"; then {a['value']:+.4g} s {a['source']}" if "altitude" in carried else
+                 f"; the rest ({a['value']:+.4g} s) {a['source'].replace('estimated in a first filter pass; ', '')}")
+        out["altitude"] = {"value": float(boost_lag + (a["value"] if a is not None and "altitude" in carried else 0.0)),
+                           "std": a["std"] if a is not None else None, "unit": "s",
+                           "source": f"fitted to the boost ({boost_lag:.3f} s) and taken out of the readings" + state}
+    return out
 
 
 def _early_spikes(Z, t, channels, R, gate_after, moved=None) -> dict:

@@ -272,22 +272,26 @@ def detect_window(frame, meta, start, end):
     return float(start), float(end), "; ".join(reasons)
 
 
+BOOST_LAGS = np.arange(0.0, 0.605, 0.01)  # s: the barometer delays the boost fit tries
+
+
 def boost_reconstruction(frame, liftoff, burnout, t_start, gamma0=None, rail_length=None):
-    """Return (V, gamma) at ``t_start`` from the boost, or None: for logs without a speed channel.
+    """Return (V, gamma, tau, rms, rms without a delay) from the boost, or None: V and gamma at
+    ``t_start`` (for logs without a speed channel), the barometer's delay tau (s), and the fit's
+    RMS residual (m) with it and with none.
 
     The axial accelerometer reads (T - D)/m along the body; with zero lift the boost is the
     point mass dV/dt = a_x - g sin(gamma), dgamma/dt = -(g/V) cos(gamma), dh/dt = V sin(gamma),
-    from rest at liftoff. The launch angle gamma_0 is the one whose altitude history best
-    matches the log's from liftoff to burnout (bounded 1-D search,
-    scipy.optimize.minimize_scalar); the same equations then carry V and gamma on to
-    ``t_start`` on the accelerometer alone (past any barometer transient at burnout). A
-    launch angle ``gamma0`` known from the vehicle's ``[launch] elevation_deg`` bounds the fit
-    to within 5 deg of it (a barometer lags in the boost, which biases a free fit low; thrust
-    and weathercocking make the effective angle differ a little from the rail's), and the
-    path starts to turn at ``rail_length`` along the rail (else at 30 m/s).
+    from rest at liftoff; the path starts to turn at ``rail_length`` along the rail (else at
+    30 m/s). The launch angle gamma_0 and the delay tau are the pair whose altitude history,
+    read tau late (the pad altitude before liftoff), best matches the log's from liftoff to
+    burnout (least squares on a grid: gamma_0 in 0.1 deg steps within 5 deg of the vehicle's
+    ``[launch] elevation_deg`` where given, else 0.25 deg from 20 to 90 deg; tau in 0.01 s
+    steps to 0.6 s, refined by a parabola). The motion starts at liftoff, which the
+    accelerometer times, and a barometer that lags shows it late: the boost separates the two
+    (on simulated flights tau comes back to the 0.01 s step). The same equations then carry V
+    and gamma on to ``t_start`` on the accelerometer alone (past any transient at burnout).
     """
-    from scipy.optimize import minimize_scalar
-
     t = frame["time"].to_numpy(dtype=float)
     sel = (t >= liftoff) & (t <= t_start)
     fit = t[sel] <= burnout
@@ -298,30 +302,42 @@ def boost_reconstruction(frame, liftoff, burnout, t_start, gamma0=None, rail_len
         return None
     a = np.interp(ts, ts[np.isfinite(a)], a[np.isfinite(a)])
     h0 = float(np.nanmedian(frame["altitude"].to_numpy(dtype=float)[t < liftoff])) if (t < liftoff).any() else float(h[0])
-
-    def fly(gamma0):
-        v, g_, alt, dist = 0.0, gamma0, h0, 0.0
-        out = np.empty(ts.size)
-        out[0] = alt
-        for i in range(1, ts.size):
-            dt = ts[i] - ts[i - 1]
-            v = max(v + (a[i - 1] - G0 * np.sin(g_)) * dt, 0.0)
-            dist += v * dt
-            if (dist >= rail_length) if rail_length is not None else (v > 30.0):  # off the rail: gravity turns the path
-                g_ = g_ - G0 * np.cos(g_) / v * dt
-            alt = alt + v * np.sin(g_) * dt
-            out[i] = alt
-        return out, v, g_
-
-    def cost(gamma0):
-        model, _, _ = fly(gamma0)
-        ok = np.isfinite(h) & fit
-        return float(np.mean((model[ok] - h[ok]) ** 2))
-
-    bounds = (np.radians(20.0), np.radians(90.0)) if gamma0 is None else (gamma0 - np.radians(5.0), min(gamma0 + np.radians(5.0), np.pi / 2))
-    best = minimize_scalar(cost, bounds=bounds, method="bounded", options={"xatol": 1e-4})
-    _, v, g_ = fly(best.x)
-    return (v, g_) if v > 20.0 else None
+    if gamma0 is None:
+        gammas = np.radians(np.arange(20.0, 90.0001, 0.25))
+    else:
+        gammas = gamma0 + np.radians(np.arange(-5.0, 5.0001, 0.1))
+        gammas = gammas[gammas <= np.pi / 2]
+    # every candidate launch angle at once: (samples, candidates)
+    v, g_, dist = np.zeros(gammas.size), gammas.copy(), np.zeros(gammas.size)
+    alt = np.empty((ts.size, gammas.size))
+    alt[0] = h0
+    for i in range(1, ts.size):
+        dt = ts[i] - ts[i - 1]
+        v = np.maximum(v + (a[i - 1] - G0 * np.sin(g_)) * dt, 0.0)
+        dist = dist + v * dt
+        off = (dist >= rail_length) if rail_length is not None else (v > 30.0)  # off the rail: gravity turns the path
+        g_ = np.where(off, g_ - G0 * np.cos(g_) / np.maximum(v, 1e-9) * dt, g_)
+        alt[i] = alt[i - 1] + v * np.sin(g_) * dt
+    ok = np.isfinite(h) & fit
+    tq, hq = ts[ok], h[ok]
+    costs = np.empty((BOOST_LAGS.size, gammas.size))
+    for k, tau in enumerate(BOOST_LAGS):
+        q = tq - tau  # the barometer reads the altitude tau ago
+        j = np.clip(np.searchsorted(ts, q, side="right") - 1, 0, ts.size - 2)
+        w = np.clip((q - ts[j]) / (ts[j + 1] - ts[j]), 0.0, 1.0)[:, None]
+        model = alt[j] * (1 - w) + alt[j + 1] * w
+        model[q < ts[0]] = h0
+        costs[k] = np.mean((model - hq[:, None]) ** 2, axis=0)
+    k, c = np.unravel_index(int(np.argmin(costs)), costs.shape)
+    tau = float(BOOST_LAGS[k])
+    if 0 < k < BOOST_LAGS.size - 1:  # a parabola through the three costs about the minimum
+        y0, y1, y2 = costs[k - 1, c], costs[k, c], costs[k + 1, c]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            tau += 0.5 * (y0 - y2) / den * (BOOST_LAGS[1] - BOOST_LAGS[0])
+    if v[c] <= 20.0:
+        return None
+    return float(v[c]), float(g_[c]), float(tau), float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min()))
 
 
 def initial_state(layout, frame, k0, k1, sigma_alt, boost=None):

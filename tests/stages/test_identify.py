@@ -329,19 +329,32 @@ def test_auto_keeps_the_lumped_model_only_where_it_fits_a_y_as_well_as_the_full_
 
 
 def test_a_lagging_barometer_is_found_and_a_prompt_one_is_left_alone(tmp_path):
-    # The altitude channel 0.2 s late (a barometer's port and filter): without the delay state
-    # the 10 Hz flight's cd 95th percentile was 9.7 % and its cl RMS 16 %.
+    # The altitude channel 0.2 s late (a barometer's port and filter): without correction the
+    # 10 Hz flight's cd 95th percentile was 9.7 % and its cl RMS 16 %.
     from rocketid_cli.stages.campaign import case_vehicle
     from rocketid_cli.stages.common import accuracy_against_truth
 
     late = tmp_path / "late.parquet"
     sim.run(late, case_vehicle(default_vehicle(), {"sensors.altitude.delay": 0.2}), [], seed=11)
+    # with the boost in the log, the boost fit finds the delay and the readings lose it
     r, _ = stage.identify(late)
+    d = r.metadata["delays"]["altitude"]
+    assert d["source"].startswith("fitted to the boost") and d["value"] == pytest.approx(0.2, abs=0.015)
+    acc = accuracy_against_truth(pd.read_parquet(late), r.columns, r.metadata, 1.6)
+    assert acc["cd_p95"] <= 0.02 and acc["cl_rms"] <= 0.05, acc
+    # a log that starts after burnout: the delay state finds it in flight
+    frame, meta = read_table(late, "telemetry")
+    frame = frame[frame["time"] >= 6.8]
+    extra = {k: v for k, v in meta.items() if k not in ("schema", "created_by", "command", "settings", "inputs")}
+    coast = tmp_path / "coast.parquet"
+    write_table(coast, {c: frame[c].to_numpy() for c in frame.columns}, "telemetry", "test", {}, [], extra)
+    r, _ = stage.identify(coast)
     d = r.metadata["delays"]["altitude"]
     assert d["source"] == "estimated in flight" and "delay_altitude" in r.columns
     assert d["value"] == pytest.approx(0.2, abs=0.03) and d["std"] < 0.01
-    acc = accuracy_against_truth(pd.read_parquet(late), r.columns, r.metadata, 1.6)
-    assert acc["cd_p95"] <= 0.03 and acc["cl_rms"] <= 0.05, acc
+    acc = accuracy_against_truth(pd.read_parquet(coast), r.columns, r.metadata, 1.6)
+    assert acc["cd_p95"] <= 0.04 and acc["cl_rms"] <= 0.05, acc  # measured 3.6 and 4.6 %: no pad either
+    # a prompt barometer: no delay carried, the readings left as they are
     prompt = tmp_path / "prompt.parquet"
     sim.run(prompt, default_vehicle(), [], seed=11)
     r, _ = stage.identify(prompt)

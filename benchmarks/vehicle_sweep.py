@@ -8,9 +8,10 @@ truth that differs from its table (cd, cl, cm x0.85-1.15); and a log: 10, 20, 25
 100 Hz, noise x0.5-2.5, constant biases (accel_x and accel_y 0.3 m/s², gyro 0.005 rad/s,
 one sigma), 0, 0.5 or 2 s of pad samples, doublets in 40 % of the cases, faults in 25 %
 (3 % dropouts and 1 % spikes in five channels), the pitch and speed channels each
-removed in 30 %, and the altitude 0-0.3 s late (a barometer's lag) in half. Prints a line a case (the drag coefficient's median and 95th-percentile
-relative error and the lift coefficient's RMS error as a fraction of its RMS, from 8 s after
-the window starts), then a summary. Cases whose flight left the coefficient table (simulate
+removed in 30 %, and the altitude 0-0.3 s late (a barometer's lag) in half. Prints a line
+a case (the drag coefficient's median and 95th-percentile relative error and the lift
+coefficient's RMS error as a fraction of its RMS, from 8 s after the window starts), then a
+summary. Cases whose flight left the coefficient table (simulate
 warns: the truth is then held at the table's edge, beyond what the model describes) are
 counted apart.
 """

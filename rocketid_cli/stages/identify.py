@@ -18,7 +18,7 @@ from ..core.eom import dynamic_pressure
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
 from .common import fill_gaps, present, resolve_vehicle
-from .idsetup import (BIAS_PRIOR, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
+from .idsetup import (BIAS_PRIOR, BOOST_LAGS, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
                       UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
                       load_tuning, pad_biases, table_priors)
 
@@ -359,9 +359,11 @@ def _delay_record(probed, carried, boost_lag) -> dict:
         a = out.get("altitude")
         state = ("" if a is None else f"; then {a['value']:+.4g} s {a['source']}" if "altitude" in carried else
                  f"; the rest ({a['value']:+.4g} s) {a['source'].replace('estimated in a first filter pass; ', '')}")
+        step = float(BOOST_LAGS[1] - BOOST_LAGS[0])
         out["altitude"] = {"value": float(boost_lag + (a["value"] if a is not None and "altitude" in carried else 0.0)),
-                           "std": a["std"] if a is not None else None, "unit": "s",
-                           "source": f"fitted to the boost ({boost_lag:.3f} s) and taken out of the readings" + state}
+                           "std": a["std"] if a is not None else step, "unit": "s",
+                           "source": f"fitted to the boost ({boost_lag:.3f} s, on a {step:g} s grid) and taken out of the "
+                                     "readings" + state}
     return out
 
 

@@ -360,3 +360,23 @@ def test_a_lagging_barometer_is_found_and_a_prompt_one_is_left_alone(tmp_path):
     r, _ = stage.identify(prompt)
     d = r.metadata["delays"]["altitude"]
     assert "not carried" in d["source"] and abs(d["value"]) <= 3 * d["std"] and "delay_altitude" not in r.columns
+
+
+def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path):
+    # Altitude and axial acceleration only (the drag model, no delay state), the altitude 0.2 s
+    # late: uncorrected, the 10 Hz cd median was 2.5 % and its 95th percentile 5.8 %.
+    from rocketid_cli.stages.campaign import case_vehicle
+
+    text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
+    path = tmp_path / "passive.parquet"
+    sim.run(path, case_vehicle(vehicle_from_text(text), {"sensors.altitude.delay": 0.2}), [], seed=4)
+    src = _drop(path, tmp_path / "axial.parquet", ["accel_y", "pitch_rate", "pitch", "elevator", "velocity"])
+    r, _ = stage.identify(src)
+    d = r.metadata["delays"]["altitude"]
+    assert r.metadata["model"] == "drag" and d["source"].startswith("fitted to the boost")
+    assert d["value"] == pytest.approx(0.2, abs=0.015) and d["std"] == pytest.approx(0.01)
+    frame = pd.read_parquet(path)
+    c = r.columns
+    k = c["time"] >= r.metadata["window"]["start"] + 8.0
+    true_cd = np.interp(c["time"][k], frame["time"], frame["true_cd"])
+    assert np.median(np.abs(c["cd"][k] / true_cd - 1)) <= 0.01

@@ -122,8 +122,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     for k0 in range(0, K, CHUNK):
         try:
             status, value = _run_steps(
-                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index, delay_index,
-                *model, xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry)
+                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index,
+                delay_index, *model, xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log,
+                carry)
         except np.linalg.LinAlgError as exc:  # the innovation covariance became singular
             status, why = _BROKE_DOWN, str(exc)
         if status != _OK:

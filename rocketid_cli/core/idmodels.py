@@ -267,8 +267,8 @@ def propagate(layout: Layout, X, dt, n_sub, elevator, mass, airframe: Airframe):
 def measure(layout: Layout, X, channels, elevator, mass, airframe: Airframe):
     """Return the predicted readings of ``channels`` at sigma points ``X``, shape (N, len(channels))."""
     state_index, bias_index, delay_index = _channel_indices(layout, channels)
-    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, delay_index, float(elevator), float(mass),
-                          *_args(layout, airframe))
+    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, delay_index, float(elevator),
+                          float(mass), *_args(layout, airframe))
 
 
 def flight_path(layout: Layout, X):

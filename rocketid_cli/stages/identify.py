@@ -18,8 +18,8 @@ from ..core.eom import dynamic_pressure
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
 from .common import fill_gaps, present, resolve_vehicle
-from .idsetup import (BIAS_PRIOR, BOOST_LAGS, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR, STATE_WALK,
-                      UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
+from .idsetup import (BIAS_PRIOR, BIAS_WALK, BOOST_LAGS, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK,
+                      PRIOR_FLOOR, STATE_WALK, UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
                       load_tuning, pad_biases, table_priors)
 
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified

@@ -2,8 +2,9 @@
 
 Reads telemetry, chooses the model and the window, sets the filter up from the data and the
 vehicle (priors from its coefficient table, measurement noise from the data), runs the
-filter of :mod:`rocketid_cli.core.filter`, and writes one row per filter step with the
-estimates, their sigma, the coefficients along the flight, the innovations and the NIS.
+filter of :mod:`rocketid_cli.core.filter` (the readings first cleaned as :mod:`.idinputs`
+says), and writes one row per filter step with the estimates, their sigma, the coefficients
+along the flight, the innovations and the NIS (:mod:`.idresult`).
 """
 
 from __future__ import annotations
@@ -14,18 +15,14 @@ import numpy as np
 
 from ..core import events, filter as ukf_filter, idmodels, inputs, smoother
 from ..core.atmosphere import isa
-from ..core.eom import dynamic_pressure
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import input_record, read_table, write_table
+from . import idresult
 from .common import fill_gaps, present, resolve_vehicle
-from .idsetup import (BIAS_PRIOR, BIAS_WALK, BOOST_LAGS, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK,
-                      PRIOR_FLOOR, STATE_WALK, UNITS, elevator_reversals, initial_state, mad_noise, boost_reconstruction, choose_model, detect_window,
-                      load_tuning, pad_biases, table_priors)
-
-CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
-CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
-CONVERGED_HOLD = 2.0  # over this many seconds
-
+from .idinputs import EARLY_SPIKE_SIGMAS, early_spikes, elevator_input
+from .idsetup import (BIAS_PRIOR, BIAS_WALK, FAST_ELEVATOR, GENERIC_PRIORS, MEASURED, NOISE_FLOOR, PARAM_WALK, PRIOR_FLOOR,
+                      STATE_WALK, UNITS, boost_reconstruction, choose_model, detect_window, elevator_reversals, initial_state,
+                      load_tuning, mad_noise, pad_biases, table_priors)
 
 @dataclass
 class IdentifyResult:
@@ -171,13 +168,13 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     reversals = elevator_reversals(sub["elevator"].to_numpy(dtype=float)) if has_elevator else 0.0
     elevator_record = {"smoothing": "off"}
     if has_elevator and chosen != "drag":
-        elevator, elevator_record = _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth_elevator,
+        elevator, elevator_record = elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth_elevator,
                                                     elevator_lag, warnings)
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - Z_correction.get(c, 0.0) for c in channels])
     # a commanded manoeuvre: the elevator stepped beyond five times its noise since the last sample
     moved = (np.abs(np.diff(elevator, prepend=elevator[:1])) > 5.0 * elevator_record["noise_sigma"]
              if "noise_sigma" in elevator_record else None)
-    early = _early_spikes(Z, t, channels, R, settings.gate_after, moved) if reversals <= FAST_ELEVATOR else {}
+    early = early_spikes(Z, t, channels, R, settings.gate_after, moved) if reversals <= FAST_ELEVATOR else {}
     if early:
         warnings.append(f"{sum(early.values())} readings in the first {settings.gate_after:g} s, before the innovation gate "
                         f"applies, were isolated spikes (over {EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) "
@@ -248,14 +245,14 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     if result.repairs:
         warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
 
-    columns = _columns(layout, result, t, elevator, mass, airframe, channels)
-    summary = _summary(layout, result, t)
+    columns = idresult.columns(layout, result, t, elevator, mass, airframe, channels)
+    summary = idresult.summary(layout, result, t)
     smoothed = None
     if smooth:
         x_s, s_s = smoother.smooth(layout, airframe, t, result.x, result.P_history, elevator, mass, Q_rate, settings, progress)
-        smoothed = _smoothed(layout, x_s, s_s, t, elevator, airframe, columns)
+        smoothed = idresult.smoothed(layout, x_s, s_s, t, elevator, airframe, columns)
     for p in params:
-        if summary["parameters"][p]["rel_std_pct"] > 100 * CONVERGED_SIGMA * 4:
+        if summary["parameters"][p]["rel_std_pct"] > 100 * idresult.CONVERGED_SIGMA * 4:
             warnings.append(f"{p} is poorly identified: relative sigma {summary['parameters'][p]['rel_std_pct']:.0f} %")
     metadata = {
         "model": chosen,
@@ -266,7 +263,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         "biases": {**{b: {**summary["parameters"].pop(f"bias_{b}"), "source": "estimated in flight"} for b in biases},
                    **{b: {"value": v, "std": sd, "source": src} for b, (v, sd, src) in fixed_bias.items()}},
         "bias_estimation": "on" if biases or fixed_bias else "off",
-        "delays": _delay_record(delay_record, {d: summary["parameters"].pop(f"delay_{d}") for d in delays}, boost_lag),
+        "delays": idresult.delay_record(delay_record, {d: summary["parameters"].pop(f"delay_{d}") for d in delays}, boost_lag),
         "channels": channels,
         "tuning": {
             "measurement_noise": {c: {"sigma": R[c], "unit": UNITS[c], "source": noise_source[c]} for c in channels},
@@ -339,182 +336,11 @@ def _collinear_choice(reason, telemetry_path, *args) -> tuple[IdentifyResult, li
     return result, inputs_
 
 
-EARLY_SPIKE_SIGMAS = 10.0
 DELAY_PRIOR = 0.3  # s, one sigma of the altitude channel's delay before the flight says
 DELAY_WALK = 1e-4  # s per sqrt(s): the delay is the sensor's, and steady
 BOOST_LAG_MIN = 0.02  # s: a boost-fitted barometer delay under this is left to the delay state
 BOOST_LAG_FIT = 0.5  # ... and one is used only where it halves the boost fit's RMS residual
 DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag of more than this many sigmas
-
-
-def _delay_record(probed, carried, boost_lag) -> dict:
-    """The metadata's ``delays``: {channel: value (s), std, unit, source} from the first pass's
-    probe of a dropped delay state (``probed``), the final estimate of a carried one
-    (``carried``) and the delay fitted to the boost that was taken out of the altitude first."""
-    out = {}
-    for ch, p in {**probed, **carried}.items():
-        out[ch] = {"value": p["value"], "std": p["std"], "unit": "s",
-                   "source": p.get("source", "estimated in flight")}
-    if boost_lag is not None:
-        a = out.get("altitude")
-        state = ("" if a is None else f"; then {a['value']:+.4g} s {a['source']}" if "altitude" in carried else
-                 f"; the rest ({a['value']:+.4g} s) {a['source'].replace('estimated in a first filter pass; ', '')}")
-        step = float(BOOST_LAGS[1] - BOOST_LAGS[0])
-        out["altitude"] = {"value": float(boost_lag + (a["value"] if a is not None and "altitude" in carried else 0.0)),
-                           "std": a["std"] if a is not None else step, "unit": "s",
-                           "source": f"fitted to the boost ({boost_lag:.3f} s, on a {step:g} s grid) and taken out of the "
-                                     "readings" + state}
-    return out
-
-
-def _early_spikes(Z, t, channels, R, gate_after, moved=None) -> dict:
-    """Blank (NaN, in place) the isolated spikes of each channel in ``Z`` before the filter's
-    gate applies (its first ``gate_after`` s, while the state is still settling): readings more
-    than EARLY_SPIKE_SIGMAS noise sigmas off the mean of their agreeing neighbours. Return
-    {channel: count} of those blanked. Later spikes are the innovation gate's. A reading within
-    two samples of a commanded manoeuvre (``moved``, (K,)) is the vehicle answering it (a doublet
-    shows in a_y and the gyro as a one-sample peak) and is kept; and this is not called where the
-    log does not resolve the elevator's motion."""
-    early = t < t[0] + gate_after
-    if moved is not None and moved.any():
-        near = np.convolve(moved.astype(float), np.ones(5), mode="same") > 0
-        early = early & ~near
-    counts = {}
-    for j, c in enumerate(channels):
-        mask = inputs.isolated_spikes(Z[:, j], R[c], EARLY_SPIKE_SIGMAS) & early
-        if mask.any():
-            Z[mask, j] = np.nan
-            counts[c] = int(mask.sum())
-    return counts
-
-
-def _elevator_input(sub, t, reversals, params, priors, vehicle, tuning, smooth, lag, warnings):
-    """Return (the elevator the filter takes (K,), its metadata record) from the window's
-    readings: isolated spikes the gyro did not feel replaced from their neighbours, then the
-    fixed-lag estimate where the log resolves the surface (core.inputs). Appends warnings."""
-    raw = sub["elevator"].to_numpy(dtype=float)
-    if "elevator" in tuning.get("noise", {}):
-        sigma_e, source = float(tuning["noise"]["elevator"]), "tuning"
-    else:
-        sigma_e, source = mad_noise(raw, NOISE_FLOOR["elevator"]), "estimated"
-    spikes = inputs.isolated_spikes(raw, sigma_e)
-    # Without the gyro's word, or at a rate that does not resolve the surface's motion (where
-    # a short deflection is one sample), a deflection cannot be told from a spike: keep them.
-    if spikes.any() and reversals <= FAST_ELEVATOR and "cm_delta_e" in params and present(sub, "pitch_rate") \
-            and present(sub, "velocity"):
-        qbar = dynamic_pressure(sub["altitude"].to_numpy(dtype=float), sub["velocity"].to_numpy(dtype=float),
-                                vehicle.site_altitude)
-        sensitivity = priors["cm_delta_e"][0][0] * qbar * vehicle.reference_area * vehicle.reference_length / vehicle.inertia
-        spikes &= ~inputs.felt(spikes, t, raw, sub["pitch_rate"].to_numpy(dtype=float), sensitivity)
-    else:
-        spikes[:] = False
-    if spikes.any():
-        raw = np.where(spikes, np.nan, raw)
-        warnings.append(f"{int(spikes.sum())} elevator readings were isolated spikes (over {inputs.SPIKE_SIGMAS:g} "
-                        f"noise sigmas off their neighbours) and were replaced from their neighbours")
-    elevator = fill_gaps(t, raw)
-    record = {"smoothing": "off", "noise_sigma": sigma_e, "noise_source": source, "unit": "rad",
-              "spikes_replaced": int(spikes.sum())}
-    if smooth and np.isfinite(raw).sum() >= 10:
-        estimate, intensity, kept = inputs.smooth_input(t, raw, sigma_e, lag)
-        ok = np.isfinite(raw)
-        record.update({"lag_s": lag, "intensity_rad2_per_s3": intensity, "variance_kept": kept,
-                       "rms_change": float(np.sqrt(np.mean((estimate[ok] - raw[ok]) ** 2)))})
-        if kept < inputs.WORTH_IT:
-            elevator, record["smoothing"] = estimate, "fixed-lag integrated random walk"
-        else:
-            record["smoothing"] = (f"off: the estimate would keep {100 * kept:.0f} % of the noise's variance; "
-                                   "this log does not resolve the surface's motion well enough")
-    return elevator, record
-
-
-def _columns(layout, result, t, elevator, mass, airframe, channels):
-    x, s = result.x, result.std
-    cols = {"time": t}
-    for name in layout.dynamic:
-        cols[name] = x[:, layout.index(name)]
-    cols["flight_path"] = idmodels.flight_path(layout, x)
-    for name in layout.extras:
-        cols[name] = x[:, layout.index(name)]
-        cols[f"{name}_std"] = s[:, layout.index(name)]
-    cl, cd, cm = idmodels.coefficients(layout, x, elevator, airframe)
-    if layout.model != "drag":
-        cols["cl"] = cl
-    cols["cd"] = cd
-    if layout.model != "drag":
-        cols["cm"] = cm
-    cols["mach"] = x[:, 1] / isa(x[:, 0] + airframe.site_altitude)[3]
-    for j, c in enumerate(channels):
-        cols[f"innov_{c}"] = result.innovations[:, j]
-        cols[f"innov_{c}_std"] = result.innovation_std[:, j]
-    cols["nis"] = result.nis
-    return cols
-
-
-def _smoothed(layout, x_s, s_s, t, elevator, airframe, columns):
-    """Add the smoother's histories as smoothed_<name> columns; return its summary for the metadata.
-
-    The summary gives each parameter's smoothed estimate averaged over the window (a constant
-    parameter's best offline value) with the mean of its smoothed sigma.
-    """
-    for name in layout.names:
-        i = layout.index(name)
-        columns[f"smoothed_{name}"] = x_s[:, i]
-        if name not in layout.dynamic:
-            columns[f"smoothed_{name}_std"] = s_s[:, i]
-    cl, cd, cm = idmodels.coefficients(layout, x_s, elevator, airframe)
-    columns["smoothed_cd"] = cd
-    if layout.model != "drag":
-        columns["smoothed_cl"], columns["smoothed_cm"] = cl, cm
-    return {
-        "method": "unscented Rauch-Tung-Striebel smoother over the filter's history (offline; the online filter above is the paper's method)",
-        "parameters": {name: {"value": float(np.mean(x_s[:, layout.index(name)])), "std": float(np.mean(s_s[:, layout.index(name)]))}
-                       for name in layout.extras},
-    }
-
-
-def _summary(layout, result, t):
-    """Final estimates, correlations and the convergence time."""
-    P = result.P_final
-    d = np.sqrt(np.maximum(np.diag(P), 1e-300))
-    corr = P / np.outer(d, d)
-    est = list(layout.extras)
-    idx = [layout.index(n) for n in est]
-    params = {}
-    for n, i in zip(est, idx):
-        v, s = float(result.x[-1, i]), float(d[i])
-        params[n] = {"value": v, "std": s, "rel_std_pct": 100.0 * s / abs(v) if v != 0 else float("inf")}
-    sub = corr[np.ix_(idx, idx)]
-    pairs = [{"a": est[i], "b": est[j], "r": float(sub[i, j])} for i in range(len(est)) for j in range(i + 1, len(est))
-             if abs(sub[i, j]) > 0.9]
-    # converged_at: the first time from which every well-identified force parameter (cl_*, cd*)
-    # keeps its relative sigma under 5 % to the end of the window, and moves by less than 5 %
-    # over the next 2 s (steady, while still free to follow a slow Mach dependence).
-    force = [n for n in layout.params if n.startswith(("cl", "cd")) and params[n]["rel_std_pct"] < 100 * CONVERGED_SIGMA]
-    converged_at = None
-    if force:
-        ok = np.ones(t.size, dtype=bool)
-        for n in force:
-            i = layout.index(n)
-            x, sd = result.x[:, i], result.std[:, i]
-            sigma_ok = sd < CONVERGED_SIGMA * np.abs(x)
-            # sigma under the limit from each time to the end
-            ok &= np.flip(np.logical_and.accumulate(np.flip(sigma_ok)))
-            ahead = np.searchsorted(t, t + CONVERGED_HOLD, side="right")
-            steady = np.array([np.all(np.abs(x[k:ahead[k]] - x[k]) <= CONVERGED_BAND * abs(x[k])) for k in range(t.size)])
-            ok &= steady & (t + CONVERGED_HOLD <= t[-1])
-        k = np.flatnonzero(ok)
-        converged_at = float(t[k[0]]) if k.size else None
-    return {
-        "parameters": params,
-        "correlation": {"names": est, "matrix": sub.tolist()},
-        "high_correlations": pairs,
-        "converged_at": converged_at,
-        "converged_definition": (f"the first time from which each of {', '.join(force) or 'no parameter'}, the force parameters "
-                                 f"with final relative sigma under {100 * CONVERGED_SIGMA:g} %, keeps its relative sigma under "
-                                 f"{100 * CONVERGED_SIGMA:g} % to the end of the window and moves by less than "
-                                 f"{100 * CONVERGED_BAND:g} % over the next {CONVERGED_HOLD:g} s"),
-    }
 
 
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,

@@ -43,7 +43,7 @@ def _filterpy_case(log, identified):
     sub = frame[(frame["time"] >= w["start"]) & (frame["time"] <= w["end"])]
     channels = meta["channels"]
     t = sub["time"].to_numpy(dtype=float)
-    removed = {c: b["value"] for c, b in meta["biases"].items() if b["source"].startswith("measured on the pad")}
+    removed = {c: b["value"] for c, b in meta["biases"].items() if "removed from the readings" in b["source"]}
     Z = np.column_stack([sub[c].to_numpy(dtype=float) - removed.get(c, 0.0) for c in channels])
     de = sub["elevator"].to_numpy(dtype=float) if "elevator" in sub else np.zeros(t.size)
     mass = sub["mass"].to_numpy(dtype=float) if "mass" in sub else np.full(t.size, vehicle.mass)

@@ -111,8 +111,8 @@ def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS, reach: 
     ``sigmas`` noise sigmas from the line between their neighbours, which agree with each
     other to within half that distance per two samples (the reading jumps and comes back). A
     neighbour lost to a dropout is the nearest reading on its side within ``reach`` samples,
-    so a spike beside a dropout is found too. A step is kept; a doublet's half one sample long is not,
-    and :func:`felt` tells those apart."""
+    so a spike beside a dropout is found too. A step is kept; a doublet's half one sample
+    long is not, and :func:`felt` tells those apart."""
     y = np.asarray(y, dtype=float)
     n = y.size
     mask = np.zeros(n, dtype=bool)

@@ -208,8 +208,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     # or a missing speed channel: -0.01 to -0.05 s on flights with no delay).
     # The filter then runs again without them.
     y_pass = "accel_y" in layout.biases and bias_prior["accel_y"][2] == "generic"
-    probe = bool(delays)
-    result = run_filter(layout, x0, sig0, q, Z, keep_covariance=smooth and not (y_pass or probe))
+    kept = smooth and not (y_pass or delays)  # the smoother's covariances, kept only by a pass that is final
+    result = run_filter(layout, x0, sig0, q, Z, keep_covariance=kept)
     delay_record = {}
     if delays:
         j = layout.index("delay_altitude")
@@ -222,7 +222,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
                                         "source": f"estimated in a first filter pass; {why} so not carried"}
             delays = ()
     drop = [layout.index(n) for n in layout.extras if (n == "bias_accel_y" and y_pass) or (n.startswith("delay_") and not delays)]
-    if drop:
+    if drop or smooth and not kept:  # (with nothing to drop, only to keep the covariances for --smooth)
         if y_pass:
             j = layout.index("bias_accel_y")
             b, sd = float(result.x[-1, j]), float(result.std[-1, j])

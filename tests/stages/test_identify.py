@@ -380,3 +380,16 @@ def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path):
     k = c["time"] >= r.metadata["window"]["start"] + 8.0
     true_cd = np.interp(c["time"][k], frame["time"], frame["true_cd"])
     assert np.median(np.abs(c["cd"][k] / true_cd - 1)) <= 0.01
+
+
+def test_smoothing_works_when_the_first_pass_keeps_its_delay_state(tmp_path):
+    # A 15 ms lag, under the boost fit's 0.02 s: the delay state is carried from the first pass,
+    # which ran without the smoother's covariances, so the final pass must keep them.
+    from rocketid_cli.stages.campaign import case_vehicle
+
+    path = tmp_path / "small.parquet"
+    sim.run(path, case_vehicle(default_vehicle(), {"sensors.altitude.delay": 0.015}), [], seed=21, rate_hz=50.0,
+            excitation=True)
+    r, _ = stage.identify(path, smooth=True)
+    assert r.metadata["delays"]["altitude"]["source"] == "estimated in flight"
+    assert "smoothed_delay_altitude" in r.columns and np.isfinite(r.columns["smoothed_cd"]).all()

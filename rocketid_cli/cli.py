@@ -11,9 +11,38 @@ from pathlib import Path
 from typing import Optional
 
 import typer
+import typer.core
 
+
+class _Command(typer.core.TyperCommand):
+    """A command whose help names its arguments as their metavars: NAME when required and
+    [NAME] when optional in the usage line, without a type tag in the list (typer writes
+    ``{NAME}`` and ``NAME <path>``)."""
+
+    def _arguments(self, ctx):
+        return [p for p in self.get_params(ctx) if isinstance(p, typer.core.TyperArgument)]
+
+    def collect_usage_pieces(self, ctx):
+        pieces = [self.options_metavar] if self.options_metavar else []
+        for param in self._arguments(ctx):
+            name = (param.metavar or param.name.upper()) + ("..." if param.nargs != 1 else "")
+            pieces.append(name if param.required else f"[{name}]")
+        return pieces
+
+    def format_options(self, ctx, formatter):
+        args = [((p.metavar or p.name.upper()) + ("..." if p.nargs != 1 else ""), p.help or "") for p in self._arguments(ctx)]
+        opts = [r for p in self.get_params(ctx) if not isinstance(p, typer.core.TyperArgument)
+                for r in [p.get_help_record(ctx)] if r is not None]
+        for title, rows in (("Arguments", args), ("Options", opts)):
+            if rows:
+                with formatter.section(title):
+                    formatter.write_dl(rows)
+
+
+# Help texts are plain text: rich's markup would read "[noise]" in a help string as a style tag.
 app = typer.Typer(
     name="rocketid",
+    rich_markup_mode=None,
     help="Identify a rocket's aerodynamic coefficients from its flight log with an unscented Kalman filter.",
     no_args_is_help=True,
     add_completion=False,
@@ -21,8 +50,8 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-DebugOpt = typer.Option(False, "--debug", help="Show the full traceback on error.")
-QuietOpt = typer.Option(False, "--quiet", "-q", help="No progress and no summary; errors still go to stderr.")
+DebugOpt = typer.Option(False, "--debug", metavar="", help="Show the full traceback on error.")
+QuietOpt = typer.Option(False, "--quiet", "-q", metavar="", help="No progress and no summary; errors still go to stderr.")
 
 
 def _version(value: bool) -> None:
@@ -35,11 +64,11 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _root(
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True, help="Print the version and exit."),
+    version: bool = typer.Option(False, "--version", metavar="", callback=_version, is_eager=True, help="Print the version and exit."),
 ):
     """Identify a rocket's aerodynamic coefficients from its flight log with an unscented Kalman filter.
 
-    Every table is Parquet in SI units (CONTRACT.md). Bad input exits 2 with one line on
+    Every table is Parquet in SI units (docs/contract.md). Bad input exits 2 with one line on
     stderr; work that could not be done exits 1.
     """
 
@@ -78,19 +107,21 @@ def _warn(quiet: bool, warnings) -> None:
             print(f"warning: {w}", file=sys.stderr)
 
 
-@app.command()
+@app.command(cls=_Command)
 def ingest(
-    log: Path = typer.Argument(..., help="The flight computer's log: CSV (any delimiter, # comments) or Parquet."),
-    output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
-    map_file: Optional[Path] = typer.Option(None, "--map", help="Column map TOML (not needed for an AltOS CSV export)."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML to record in the telemetry for later stages."),
-    rate: Optional[float] = typer.Option(None, "--rate", help="Resample onto a uniform grid at this rate (Hz), anti-aliased."),
+    log: Path = typer.Argument(..., metavar="LOG", help="The flight computer's log: CSV (any delimiter, # comments) or Parquet."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="Telemetry Parquet file to write."),
+    map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map TOML (not needed for an AltOS CSV export)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML to record in the telemetry for later stages."),
+    rate: Optional[float] = typer.Option(None, "--rate", metavar="HZ", help="Resample onto a uniform grid at this rate (Hz), anti-aliased."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Normalise a real flight log: canonical names, SI units, checked channels, liftoff and burnout.
 
-    Example: rocketid ingest flight.csv --map logger.toml --vehicle rocket.toml -o telemetry.parquet
+    \b
+    Example:
+      rocketid ingest flight.csv --map logger.toml --vehicle rocket.toml -o telemetry.parquet
     """
 
     def work():
@@ -114,24 +145,26 @@ def ingest(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def identify(
-    telemetry: Path = typer.Argument(..., help="Telemetry Parquet file (from ingest or simulate)."),
-    output: Path = typer.Option(..., "--output", "-o", help="Identification Parquet file to write."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the one recorded in the telemetry)."),
-    model: str = typer.Option("auto", "--model", help="auto, full, lumped or drag (CONTRACT.md)."),
-    start: Optional[float] = typer.Option(None, "--start", help="Window start, s (default: 0.5 s after burnout)."),
-    end: Optional[float] = typer.Option(None, "--end", help="Window end, s (default: the end of useful data)."),
-    estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias",
+    telemetry: Path = typer.Argument(..., metavar="TELEMETRY", help="Telemetry Parquet file (from ingest or simulate)."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="Identification Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the one recorded in the telemetry)."),
+    model: str = typer.Option("auto", "--model", metavar="MODEL", help="auto, full, lumped or drag (docs/contract.md)."),
+    start: Optional[float] = typer.Option(None, "--start", metavar="S", help="Window start, s (default: 0.5 s after burnout)."),
+    end: Optional[float] = typer.Option(None, "--end", metavar="S", help="Window end, s (default: the end of useful data)."),
+    estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias", metavar="",
                                                  help="Sensor bias states and the altitude's delay state (default: on where the channels make them observable)."),
-    tuning: Optional[Path] = typer.Option(None, "--tuning", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
-    smooth: bool = typer.Option(False, "--smooth", help="Also run an unscented RTS smoother (offline); reported apart."),
+    tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
+    smooth: bool = typer.Option(False, "--smooth", metavar="", help="Also run an unscented RTS smoother (offline); reported apart."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Identify the aerodynamic parameters with the unscented Kalman filter.
 
-    Example: rocketid identify telemetry.parquet --model auto -o id.parquet
+    \b
+    Example:
+      rocketid identify telemetry.parquet --model auto -o id.parquet
     """
 
     def work():
@@ -159,21 +192,23 @@ def identify(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def reconstruct(
-    telemetry: Path = typer.Argument(..., help="The telemetry Parquet file the identification was made from."),
-    identification: Path = typer.Argument(..., help="The identification Parquet file (from identify)."),
-    output: Path = typer.Option(..., "--output", "-o", help="Reconstruction Parquet file to write."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the one recorded in the telemetry)."),
-    switch: Optional[float] = typer.Option(None, "--switch", help="Switch from the table to the identified coefficients at S (default: converged_at)."),
-    params: str = typer.Option("final", "--params", help="final (the final estimates) or running (their history)."),
-    mode: str = typer.Option("attitude", "--mode", help="attitude (pitch from the log; forces only) or full (all five states)."),
+    telemetry: Path = typer.Argument(..., metavar="TELEMETRY", help="The telemetry Parquet file the identification was made from."),
+    identification: Path = typer.Argument(..., metavar="IDENTIFICATION", help="The identification Parquet file (from identify)."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="Reconstruction Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the one recorded in the telemetry)."),
+    switch: Optional[float] = typer.Option(None, "--switch", metavar="S", help="Switch from the table to the identified coefficients at S (default: converged_at)."),
+    params: str = typer.Option("final", "--params", metavar="final|running", help="final (the final estimates) or running (their history)."),
+    mode: str = typer.Option("attitude", "--mode", metavar="attitude|full", help="attitude (pitch from the log; forces only) or full (all five states)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Rebuild the trajectory with the identified and with the predicted coefficients, and compare.
 
-    Example: rocketid reconstruct telemetry.parquet id.parquet -o recon.parquet
+    \b
+    Example:
+      rocketid reconstruct telemetry.parquet id.parquet -o recon.parquet
     """
 
     def work():
@@ -196,21 +231,23 @@ def reconstruct(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def report(
-    telemetry: Path = typer.Argument(..., help="Telemetry Parquet file."),
-    identification: Path = typer.Argument(..., help="Identification Parquet file."),
-    reconstruction: Path = typer.Argument(..., help="Reconstruction Parquet file."),
-    output: Path = typer.Option(..., "--output", "-o", help="REPORT.html (self-contained) or REPORT.md (with a folder of PNGs)."),
-    json_path: Optional[Path] = typer.Option(None, "--json", help="Also write the metrics as JSON."),
-    fail_on: list[str] = typer.Option([], "--fail-on", help="Exit 1 if this holds, e.g. 'rel_std:cd0 > 5', 'cd_p95 > 2', "
+    telemetry: Path = typer.Argument(..., metavar="TELEMETRY", help="Telemetry Parquet file."),
+    identification: Path = typer.Argument(..., metavar="IDENTIFICATION", help="Identification Parquet file."),
+    reconstruction: Path = typer.Argument(..., metavar="RECONSTRUCTION", help="Reconstruction Parquet file."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="REPORT.html (self-contained) or REPORT.md (with a folder of PNGs)."),
+    json_path: Optional[Path] = typer.Option(None, "--json", metavar="METRICS.json", help="Also write the metrics as JSON."),
+    fail_on: list[str] = typer.Option([], "--fail-on", metavar="CHECK", help="Exit 1 if this holds, e.g. 'rel_std:cd0 > 5', 'cd_p95 > 2', "
                                       "'recon_ratio:altitude > 0.5', 'identified_not_better'. Repeatable."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Write the flight's report, HTML or Markdown by the output's extension, and check it for CI.
 
-    Example: rocketid report telemetry.parquet id.parquet recon.parquet -o report.html --json metrics.json --fail-on 'rel_std:cd0 > 5'
+    \b
+    Example:
+      rocketid report telemetry.parquet id.parquet recon.parquet -o report.html --json metrics.json --fail-on 'rel_std:cd0 > 5'
     """
 
     def work():
@@ -222,20 +259,22 @@ def report(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def run(
-    logs: list[str] = typer.Argument(None, help="Flight logs, or globs (default: the bundled sample log)."),
-    out_dir: Path = typer.Option(..., "--out-dir", help="Folder for the outputs (one folder per log when there are several)."),
-    map_file: Optional[Path] = typer.Option(None, "--map", help="Column map for the logs (default: a map.toml beside each log)."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: a vehicle.toml beside each log)."),
-    jobs: Optional[int] = typer.Option(None, "--jobs", help="Parallel flights (default: one per core)."),
+    logs: list[str] = typer.Argument(None, metavar="LOG", help="Flight logs, or globs (default: the bundled sample log)."),
+    out_dir: Path = typer.Option(..., "--out-dir", metavar="DIR", help="Folder for the outputs (one folder per log when there are several)."),
+    map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map for the logs (default: a map.toml beside each log)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: a vehicle.toml beside each log)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", metavar="N", help="Parallel flights (default: one per core)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Run the whole chain: ingest, identify, reconstruct, report (HTML, Markdown, metrics.json).
 
-    Example: rocketid run --out-dir out            (the bundled sample log)
-             rocketid run 'logs/*.csv' --map logger.toml --vehicle rocket.toml --out-dir out
+    \b
+    Examples:
+      rocketid run --out-dir out            (the bundled sample log)
+      rocketid run 'logs/*.csv' --map logger.toml --vehicle rocket.toml --out-dir out
     """
 
     def work():
@@ -260,21 +299,23 @@ def run(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def campaign(
-    spec: Path = typer.Argument(..., help="Campaign TOML: [campaign] seed, runs, grid, vehicle; [dispersions]; [identify]."),
-    out: Path = typer.Option(..., "--out", help="Folder for the results dataset and the summary; a rerun resumes there."),
-    scheduler: Optional[str] = typer.Option(None, "--scheduler", help="An existing Dask scheduler, e.g. tcp://HOST:8786 "
+    spec: Path = typer.Argument(..., metavar="SPEC.toml", help="Campaign TOML: [campaign] seed, runs, grid, vehicle; [dispersions]; [identify]."),
+    out: Path = typer.Option(..., "--out", metavar="DIR", help="Folder for the results dataset and the summary; a rerun resumes there."),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler", metavar="ADDRESS", help="An existing Dask scheduler, e.g. tcp://HOST:8786 "
                                             "(default: a local cluster, one worker process per core)."),
-    workers: Optional[int] = typer.Option(None, "--workers", help="Worker processes of the local cluster (default: one per core)."),
-    artefacts: bool = typer.Option(False, "--artefacts", help="Also keep each case's telemetry and identification tables in "
+    workers: Optional[int] = typer.Option(None, "--workers", metavar="N", help="Worker processes of the local cluster (default: one per core)."),
+    artefacts: bool = typer.Option(False, "--artefacts", metavar="", help="Also keep each case's telemetry and identification tables in "
                                    "OUT/runs/."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Run a Monte Carlo identification study (simulate -> identify per case) on Dask.
 
-    Example: rocketid campaign rate-study.toml --out study      (then: study/summary.html, study/results/)
+    \b
+    Example:
+      rocketid campaign rate-study.toml --out study    (then: study/summary.html, study/results/)
     """
 
     def work():
@@ -295,20 +336,22 @@ def campaign(
     _guard(debug, work)
 
 
-@app.command()
+@app.command(cls=_Command)
 def simulate(
-    output: Path = typer.Option(..., "--output", "-o", help="Telemetry Parquet file to write."),
-    vehicle: Optional[Path] = typer.Option(None, "--vehicle", help="Vehicle TOML (default: the bundled small guided rocket)."),
-    seed: int = typer.Option(0, "--seed", help="Seed of every random draw (sensor noise, random biases)."),
-    rate: Optional[float] = typer.Option(None, "--rate", help="Sensor sample rate in Hz (default: the vehicle's, 10 Hz)."),
-    truth_scale: Optional[str] = typer.Option(None, "--truth-scale", help="Scale the truth against the table, e.g. cd=1.08,cl=0.92."),
-    excitation: Optional[bool] = typer.Option(None, "--excitation/--no-excitation", help="Elevator doublets on or off (default: the vehicle's)."),
+    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="Telemetry Parquet file to write."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the bundled small guided rocket)."),
+    seed: int = typer.Option(0, "--seed", metavar="N", help="Seed of every random draw (sensor noise, random biases)."),
+    rate: Optional[float] = typer.Option(None, "--rate", metavar="HZ", help="Sensor sample rate in Hz (default: the vehicle's, 10 Hz)."),
+    truth_scale: Optional[str] = typer.Option(None, "--truth-scale", metavar="SCALES", help="Scale the truth against the table, e.g. cd=1.08,cl=0.92."),
+    excitation: Optional[bool] = typer.Option(None, "--excitation/--no-excitation", metavar="", help="Elevator doublets on or off (default: the vehicle's)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Fly a rocket with known aerodynamics and write its telemetry, with the truth beside it.
 
-    Example: rocketid simulate --seed 3 --rate 50 --truth-scale cd=1.08,cl=0.92 -o flight.parquet
+    \b
+    Example:
+      rocketid simulate --seed 3 --rate 50 --truth-scale cd=1.08,cl=0.92 -o flight.parquet
     """
 
     def work():

@@ -63,6 +63,13 @@ def elevator_reversals(elevator) -> float:
     return float(zig.mean())
 
 
+# The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
+TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
+                   "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis",
+                              "elevator_hold", "elevator_smoothing", "elevator_lag"),
+                   "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
+
+
 def load_tuning(path) -> dict:
     """Read a tuning TOML: [noise], [prior.<name>], [process], [filter]."""
     if path is None:
@@ -74,10 +81,7 @@ def load_tuning(path) -> dict:
         raise InputError("tuning file not found", file=path) from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
-    allowed = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
-               "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "elevator_hold",
-                          "elevator_smoothing", "elevator_lag"),
-               "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
+    allowed = TUNING_SECTIONS
     for section, table in data.items():
         if section not in allowed:
             raise InputError(f"unknown section [{section}]; expected {', '.join(f'[{s}]' for s in allowed)}", file=path)

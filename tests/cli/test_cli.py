@@ -85,3 +85,26 @@ def test_debug_shows_the_traceback(tmp_path):
 def test_missing_output_option_is_a_usage_error():
     r = run("simulate")
     assert r.returncode == 2 and "--output" in r.stderr
+
+
+COMMANDS = ("ingest", "simulate", "identify", "reconstruct", "report", "run", "campaign")
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_renders_as_written(command):
+    # Help is plain text: no markup eaten (rich read "[noise]" as a style), no type tags such
+    # as <bool> or <path>, and arguments named as NAME in the usage line, not {name}.
+    out = subprocess.run([*CMD, command, "--help"], capture_output=True, text=True, env={"COLUMNS": "200", "PATH": ""})
+    assert out.returncode == 0, out.stderr
+    for fault in ("<bool>", "<path>", "<str>", "<float>", "<int>", "{", ": , ,"):
+        assert fault not in out.stdout, f"{command} --help shows {fault!r}:\n{out.stdout}"
+    assert "Example" in out.stdout
+
+
+def test_identify_help_lists_every_tuning_section():
+    from rocketid_cli.stages.idsetup import TUNING_SECTIONS
+
+    out = subprocess.run([*CMD, "identify", "--help"], capture_output=True, text=True, env={"COLUMNS": "200", "PATH": ""})
+    for section in TUNING_SECTIONS:
+        name = "[prior.<name>]" if section == "prior" else f"[{section}]"
+        assert name in out.stdout, f"identify --help does not name the tuning section {name}:\n{out.stdout}"

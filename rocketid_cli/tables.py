@@ -189,7 +189,8 @@ def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
     except (ValueError, TypeError):
         raise SchemaError(f"metadata 'schema' is {tag!r}; expected '{expected.tag}'", file=path) from None
     if name != expected.name:
-        raise SchemaError(f"this is a {name} table ({tag}); expected a {expected.name} table ({expected.tag})", file=path)
+        raise SchemaError(f"this is {_article(name)} {name} table ({tag}); expected {_article(expected.name)} {expected.name} table "
+                          f"({expected.tag})", file=path)
     if major > expected.major:
         raise SchemaError(
             f"schema {tag} is newer than this rocketid reads ({expected.tag}); upgrade rocketid", file=path
@@ -202,3 +203,8 @@ def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
         raise InputError(f"cannot read the Parquet data ({str(exc).splitlines()[0][:120]})", file=path) from None
     validate({c: frame[c].to_numpy() for c in frame.columns}, expected, str(path))
     return frame, meta
+
+
+def _article(word: str) -> str:
+    """Return the indefinite article for ``word``: "an identification", "a telemetry"."""
+    return "an" if word[:1].lower() in "aeiou" else "a"

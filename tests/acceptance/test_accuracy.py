@@ -59,26 +59,40 @@ def _mean_estimate(result, name):
     return float(np.mean(c[name][c["time"] >= m["window"]["start"] + 8.0]))
 
 
-@pytest.mark.parametrize("name,params", [
-    ("excited-50hz-a", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
-    ("excited-50hz-b", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e")),
-    ("excited-100hz", ("cl_alpha", "cl_delta_e", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
-    ("truth-off-20hz", ("cl_alpha", "cd0")),
-    # cl_delta_e is the paper's exception on an unexcited flight
-    ("paper-10hz-a", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
-    ("paper-10hz-b", ("cl_alpha", "cd0", "cm_alpha", "cm_delta_e", "cm_q")),
-])
-def test_parameters_are_near_the_least_squares_reference(flights, name, params):
-    # Not met, and so not asserted (README, "Accuracy"): cd_alpha2 (see the next test); cm_q on
-    # the excited 50 Hz flights (about 10 %); and at 20 Hz with doublets cl_delta_e and the moment
-    # (7-13 %), where the surface moves within an interval further than the mean of its two end
-    # samples can describe.
+PARAMETERS = ("cl_alpha", "cl_delta_e", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
+# The 6 % is not met everywhere; each case below is held as a strict xfail with the
+# error measured (python benchmarks/accuracy.py, window mean from 8 s after the window starts),
+# so a fix shows as XPASS. cd_alpha2: alpha² adds under 1 % to cd on these flights (its own
+# sigma is 13-50 %; the next test holds it to that sigma). cl_delta_e on the unexcited 10 Hz
+# flights: the paper's own exception, delta_e barely moves apart from alpha. cm_q at 50 Hz with
+# 3 deg doublets, and the moment at 20 Hz with doublets: the surface moves within an interval
+# further than the mean of its two end samples describes.
+NOT_MET = {
+    ("excited-50hz-a", "cd_alpha2"): 22.0, ("excited-50hz-a", "cm_q"): 10.0,
+    ("excited-50hz-b", "cd_alpha2"): 24.1, ("excited-50hz-b", "cm_q"): 9.7,
+    ("excited-100hz", "cd_alpha2"): 16.6,
+    ("truth-off-20hz", "cl_delta_e"): 7.2, ("truth-off-20hz", "cm_alpha"): 12.8,
+    ("truth-off-20hz", "cm_delta_e"): 11.3, ("truth-off-20hz", "cm_q"): 12.7,
+    ("paper-10hz-a", "cl_delta_e"): 15.6, ("paper-10hz-a", "cd_alpha2"): 8.7,
+    ("paper-10hz-b", "cl_delta_e"): 9.0, ("paper-10hz-b", "cd_alpha2"): 22.4,
+}
+
+
+def _case(name, p):
+    if (name, p) in NOT_MET:
+        return pytest.param(name, p, marks=pytest.mark.xfail(strict=True, reason=f"measured {NOT_MET[name, p]} %"))
+    return pytest.param(name, p)
+
+
+@pytest.mark.parametrize("name,param", [_case(n, p) for n in FLIGHTS for p in PARAMETERS])
+def test_every_parameter_is_within_six_percent_of_the_least_squares_reference(flights, name, param):
     telemetry, result = flights[name]
+    assert result.metadata["model"] == "full" and set(result.metadata["parameters"]) == set(PARAMETERS)
     ref = _reference(telemetry, result)
-    for p in params:
-        est = _mean_estimate(result, p)
-        err = 100 * abs(est / ref[p] - 1)
-        assert err <= 6.0, f"{name}: expected {p} within 6 % of the least-squares reference {ref[p]:.4g}, but got {est:.4g} ({err:.1f} %)"
+    est = _mean_estimate(result, param)
+    err = 100 * abs(est / ref[param] - 1)
+    assert err <= 6.0, (f"{name}: expected {param} within 6 % of the least-squares reference {ref[param]:.4g}, "
+                        f"but got {est:.4g} ({err:.1f} %)")
 
 
 @pytest.mark.parametrize("name", list(FLIGHTS))
@@ -92,18 +106,16 @@ def test_cd_alpha2_is_as_near_the_reference_as_its_sigma_says(flights, name):
     assert abs(est - ref) <= 2 * sigma, f"{name}: expected cd_alpha2 within 2 sigma ({2 * sigma:.3f}) of the reference {ref:.4g}, but got {est:.4g}"
 
 
-def test_lumped_model_recovers_cl_alpha_star(tmp_path):
-    # The collinear part of the paper's case (before the guidance switch), lumped model, three
-    # seeds (the ones this test has used since it was written). Measured 2.7, 1.0 and 0.9 % (window
-    # mean): the 3 % holds on each; not on every seed (seed 14 gives 6.4 %, README).
-    errors = []
-    for seed in (11, 12, 13):
-        path = tmp_path / f"p{seed}.parquet"
-        simulate.run(path, default_vehicle(), [], seed=seed)
-        result, _ = identify.identify(path, model="lumped", end=25.0)
-        ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
-        errors.append(100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1))
-    assert max(errors) <= 3.0, f"expected cl_alpha_star within 3 % on each of these seeds, but got {errors}"
+@pytest.mark.parametrize("seed", [11, 12, 13, pytest.param(14, marks=pytest.mark.xfail(strict=True, reason="measured 6.4 %"))])
+def test_lumped_model_recovers_cl_alpha_star(tmp_path, seed):
+    # The collinear part of the paper's case (before the guidance switch), lumped model.
+    # Measured (window mean): 2.7, 1.0 and 0.9 % on seeds 11-13; seed 14 misses the 3 %.
+    path = tmp_path / f"p{seed}.parquet"
+    simulate.run(path, default_vehicle(), [], seed=seed)
+    result, _ = identify.identify(path, model="lumped", end=25.0)
+    ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
+    err = 100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1)
+    assert err <= 3.0, f"seed {seed}: expected cl_alpha_star within 3 % of the reference, but got {err:.1f} %"
 
 
 # A flight flown for identification: 9 deg doublets every 0.75 s of the coast (clear of the

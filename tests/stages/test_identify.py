@@ -51,7 +51,8 @@ def test_outputs_follow_the_contract(flight, tmp_path):
     names = meta["correlation"]["names"]
     corr = np.array(meta["correlation"]["matrix"])
     assert corr.shape == (len(names), len(names)) and np.allclose(np.diag(corr), 1.0)
-    assert meta["converged_at"] is None or w["start"] < meta["converged_at"] < w["end"]
+    # measured: 25.60 s (the README's example)
+    assert meta["converged_at"] is not None and w["start"] < meta["converged_at"] < w["end"], meta["converged_at"]
     assert meta["biases"]["accel_y"]["source"].startswith("measured on the pad")
     assert meta["tuning"]["priors"]["cl_alpha"]["source"].startswith("table at Mach")
     assert meta["tuning"]["measurement_noise"]["altitude"]["sigma"] == pytest.approx(1.0, rel=0.2)  # simulate's 1 m
@@ -131,6 +132,14 @@ def test_smoother_is_reported_apart(flight):
     # The online filter's columns are untouched by the smoother.
     plain, _ = stage.identify(flight)
     np.testing.assert_array_equal(r.columns["cl_alpha"], plain.columns["cl_alpha"])
+    # Offline, the smoother uses the whole window: its cd and cl are closer to the truth than the
+    # online filter's over the window (measured RMS error / RMS: cd 0.69 -> 0.48 %, cl 4.3 -> 3.8 %).
+    truth = pd.read_parquet(flight)
+    c = r.columns
+    for q in ("cd", "cl"):
+        true = np.interp(c["time"], truth["time"], truth[f"true_{q}"])
+        filtered, smoothed = (float(np.sqrt(np.mean((c[s] - true) ** 2) / np.mean(true**2))) for s in (q, f"smoothed_{q}"))
+        assert smoothed < 0.95 * filtered, f"{q}: expected the smoothed error under 0.95 x the filtered {filtered:.4f}, got {smoothed:.4f}"
 
 
 def test_tuning_overrides_noise_and_priors(flight, tmp_path):

@@ -33,7 +33,9 @@ def test_with_the_table_equal_to_the_truth_both_reproduce_the_flight(tmp_path):
             assert rmse < tol, f"{q}/{source}: expected RMSE under {tol}, got {rmse:.3g}"
     for col in ("time", "altitude_telemetry", "altitude_identified", "altitude_table", "velocity_table", "pitch_telemetry", "alpha_identified"):
         assert col in frame.columns, col
-    assert meta["switch_source"] == "converged_at" and meta["switch_time"] == pytest.approx(meta["switch_time"])
+    _, imeta = read_table(ident, "identification")
+    assert imeta["converged_at"] is not None, "the noiseless flight's estimates never converged"
+    assert meta["switch_source"] == "converged_at" and meta["switch_time"] == imeta["converged_at"]
 
 
 def test_with_the_truth_ten_percent_off_the_identified_reconstruction_wins(tmp_path):

@@ -1,12 +1,18 @@
+import pkgutil
 import subprocess
 import sys
 
+import rocketid_cli.core
+
 
 def test_core_imports_numpy_only():
+    # Every module of the numeric core, found on disk, so a new one is covered without a list.
+    names = sorted(f"rocketid_cli.core.{m.name}" for m in pkgutil.iter_modules(rocketid_cli.core.__path__))
+    assert {"rocketid_cli.core.ukf", "rocketid_cli.core.filter", "rocketid_cli.core.idmodels",
+            "rocketid_cli.core.smoother", "rocketid_cli.core.inputs"} <= set(names)
     code = (
-        "import sys, rocketid_cli.core.atmosphere, rocketid_cli.core.eom, rocketid_cli.core.aero, "
-        "rocketid_cli.core.flight, rocketid_cli.core.sensors, rocketid_cli.core.interp, rocketid_cli.core.rk4\n"
-        "bad = [m for m in ('pandas', 'pyarrow', 'typer', 'rich', 'matplotlib') if m in sys.modules]\n"
+        f"import sys, {', '.join(names)}\n"
+        "bad = [m for m in ('pandas', 'pyarrow', 'typer', 'rich', 'matplotlib', 'jinja2', 'pint', 'dask') if m in sys.modules]\n"
         "print(','.join(bad))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()

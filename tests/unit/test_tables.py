@@ -48,9 +48,9 @@ def _write_raw(path, meta):
 @pytest.mark.parametrize(
     "meta,message",
     [
-        ({"schema": "identification/1"}, "this is a identification table (identification/1); expected a telemetry table (telemetry/1)"),
+        ({"schema": "identification/1"}, "this is an identification table (identification/1); expected a telemetry table (telemetry/1)"),
         ({"schema": "telemetry/2"}, "schema telemetry/2 is newer than this rocketid reads (telemetry/1); upgrade rocketid"),
-        ({"schema": "telemetry/0"}, "schema telemetry/0 is older than this rocketid reads"),
+        ({"schema": "telemetry/0"}, "schema telemetry/0 is older than this rocketid reads (telemetry/1); recreate the file"),
         ({"schema": 7}, "metadata 'schema' is 7; expected 'telemetry/1'"),
         (None, "no 'rocketid' metadata; expected a table written by rocketid"),
     ],
@@ -60,7 +60,7 @@ def test_another_schema_or_a_newer_major_version_is_refused(tmp_path, meta, mess
     _write_raw(path, meta)
     with pytest.raises(SchemaError) as info:
         read_table(path, "telemetry")
-    assert str(info.value) == f"{path}: {message}" or message in str(info.value)
+    assert str(info.value) == f"{path}: {message}"
 
 
 def test_a_minor_version_is_read(tmp_path):

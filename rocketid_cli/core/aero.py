@@ -46,12 +46,6 @@ def full_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length
     return coefficients(*(p[..., j] for j in range(7)), alpha, elevator, pitch_rate, velocity, reference_length)
 
 
-def lumped_coefficients(p, alpha, elevator, pitch_rate, velocity, reference_length):
-    """Return (cl, cd, cm) of the lumped model for parameters ``p`` (..., 6)."""
-    return coefficients(p[..., 0], 0.0, *(p[..., j] for j in range(1, 6)), alpha, elevator, pitch_rate, velocity,
-                        reference_length)
-
-
 def fit_full_model(cl, cd, cm, alpha, elevator, pitch_rate, velocity, reference_length, mach=None, mach_degree=3):
     """Least-squares fit of the full model's seven parameters to coefficient histories.
 

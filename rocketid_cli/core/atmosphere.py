@@ -31,7 +31,6 @@ _H_BASE = np.array([0.0, 11000.0, 20000.0, 32000.0])
 _T_BASE = np.array([288.15, 216.65, 216.65, 228.65])
 _LAPSE = np.array([-0.0065, 0.0, 0.001, 0.0028])
 P0 = 101325.0  # Pa, sea-level pressure
-T0 = 288.15  # K, sea-level temperature
 
 
 def _base_pressures() -> np.ndarray:
@@ -48,12 +47,6 @@ def _base_pressures() -> np.ndarray:
 
 _P_BASE = _base_pressures()
 _N_LAYERS = len(_H_BASE)
-
-
-def geopotential(altitude):
-    """Return geopotential altitude (m) for geometric altitude above sea level (m)."""
-    z = np.asarray(altitude, dtype=float)
-    return R0_GEOPOTENTIAL * z / (R0_GEOPOTENTIAL + z)
 
 
 @kernel
@@ -96,11 +89,6 @@ def isa(altitude):
 def density(altitude):
     """Return air density (kg/m³) at geometric altitude above sea level (m)."""
     return isa(altitude)[2]
-
-
-def speed_of_sound(altitude):
-    """Return the speed of sound (m/s) at geometric altitude above sea level (m)."""
-    return isa(altitude)[3]
 
 
 def pressure(altitude):

@@ -33,7 +33,6 @@ from .earth import R_EARTH, gravity_point
 from .jit import kernel
 
 H, V, PHI, ALPHA, OMEGA = range(5)
-STATE_NAMES = ("altitude", "velocity", "pitch", "alpha", "pitch_rate")
 
 
 def dynamic_pressure(altitude, velocity, site_altitude=0.0):

@@ -10,13 +10,21 @@ at once are taken at once where the elevator has just stepped (``manoeuvre``: th
 answering a command), and are rejected as coincident spikes elsewhere. A sensor that fails
 for good is taken again after one sample and left to the divergence watch. Covariance
 repairs are recorded; a
-non-finite state, or a normalised innovation squared (NIS / m) whose 2 s running mean stays
-above ``divergence_nis`` for ``divergence_time`` seconds, stops the run as diverged.
+non-finite state, or a normalised innovation squared (NIS / m) whose running mean over
+``nis_window`` seconds stays above ``divergence_nis`` for ``divergence_time`` seconds, stops the
+run as diverged.
+
+A step is the paper's equations 6-8 as three compiled functions: :func:`predict_k` (eq. 6,
+the time update over the interval), :func:`gated_update_k` (eqs. 7-8, the measurement update
+with the gate) and :func:`divergence_watch_k`. :func:`_run_steps` calls them in turn; the
+settings reach them as one record (:class:`LoopConfig`), the readings, the model and the
+outputs as records of arrays.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +41,9 @@ class FilterSettings:
     gate: float = 5.0  # sigma, per-channel innovation gate
     gate_after: float = 5.0  # s of filtering before the gate is applied
     gate_release: float = 0.0  # s a channel stays out of the gate before it is taken again (0: from the next sample)
-    divergence_nis: float = 25.0  # mean NIS per channel over 2 s that counts as diverged
+    divergence_nis: float = 25.0  # mean NIS per channel over nis_window that counts as diverged
     divergence_time: float = 2.0  # s it must last
+    nis_window: float = 2.0  # s over which the divergence watch averages the NIS
     elevator_hold: str = "mean"  # the elevator held over an interval: "mean" of its two end samples, or "start"
 
 
@@ -65,7 +74,6 @@ class FilterResult:
     innovations: np.ndarray  # (K, m), NaN where no update
     innovation_std: np.ndarray  # (K, m) sqrt(S_ii), NaN where no update
     nis: np.ndarray  # (K,), NaN where no update
-    n_updates: np.ndarray  # (K,) channels used
     rejected: dict  # channel -> count
     repairs: list = field(default_factory=list)
     diverged_at: float | None = None
@@ -73,9 +81,67 @@ class FilterResult:
     P_history: np.ndarray | None = None  # (K, n, n) posterior covariances, kept for the smoother
 
 
+# --- the records the compiled loop reads ------------------------------------------------------
+
+class LoopConfig(NamedTuple):
+    """The loop's settings (FilterSettings, as numbers) and the sigma points' spread."""
+
+    spread: float  # n + lambda: the sigma points are x ± the columns of sqrt(spread P)
+    max_substep: float  # s
+    gate: float  # sigma
+    gate_after: float  # s
+    gate_release: float  # s
+    divergence_nis: float
+    divergence_time: float  # s
+    nis_window: float  # s
+
+
+class Readings(NamedTuple):
+    """The inputs at each step k (K rows)."""
+
+    t: np.ndarray  # (K,) s
+    Z: np.ndarray  # (K, m) readings, NaN = missing
+    elevator: np.ndarray  # (K,) rad, as the measurements see it
+    held: np.ndarray  # (K,) rad, as the interval from k to k+1 holds it
+    mass: np.ndarray  # (K,) kg
+    manoeuvre: np.ndarray  # (K,) bool, the elevator was commanded to move
+
+
+class Noise(NamedTuple):
+    """Process noise per second, measurement variances and the sigma-point weights."""
+
+    Q_rate: np.ndarray  # (n, n)
+    R_diag: np.ndarray  # (m,)
+    wm: np.ndarray  # (2n+1,)
+    wc: np.ndarray  # (2n+1,)
+
+
+class Outputs(NamedTuple):
+    """What each step writes (K rows), and the repairs."""
+
+    x: np.ndarray  # (K, n)
+    std: np.ndarray  # (K, n)
+    innov: np.ndarray  # (K, m)
+    innov_std: np.ndarray  # (K, m)
+    nis: np.ndarray  # (K,)
+    rejected: np.ndarray  # (m,) readings rejected by the gate, per channel
+    P_history: np.ndarray  # (K, n, n), or (0, n, n) when not kept
+    repair_log: np.ndarray  # (_MAX_REPAIRS, 3): step, kind, amount
+
+
+class Carry(NamedTuple):
+    """The loop's state between chunks of steps (updated in place)."""
+
+    x: np.ndarray  # (n,)
+    P: np.ndarray  # (n, n)
+    rejected_since: np.ndarray  # (m,) time each channel left the gate, NaN while in it
+    counters: np.ndarray  # [repairs made, NIS window's first step, time the NIS went high (NaN), step reached]
+
+
 # Why a compiled run stopped early.
 _OK, _BROKE_DOWN, _NON_FINITE, _DIVERGED = 0, 1, 2, 3
 _MAX_REPAIRS = 10000  # repairs recorded in full; more are counted
+_REPAIRS, _NIS_START, _HIGH_SINCE, _STEP = 0, 1, 2, 3  # Carry.counters
 
 
 def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None,
@@ -97,34 +163,24 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     K, m = Z.shape
     n = layout.n
     w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
-    xs = np.full((K, n), np.nan)
-    stds = np.full((K, n), np.nan)
-    innov = np.full((K, m), np.nan)
-    innov_std = np.full((K, m), np.nan)
-    nis = np.full(K, np.nan)
-    used = np.zeros(K, dtype=np.int64)
-    rejected_count = np.zeros(m, dtype=np.int64)
-    P_history = np.empty((K if keep_covariance else 0, n, n))
-    repair_log = np.zeros((_MAX_REPAIRS, 3))  # (step, kind, amount)
-    # carried between chunks: x, P, and [repairs made, window start, high_since, step reached]
-    x, P = np.array(x0, dtype=float), np.array(P0, dtype=float)
-    carry = np.array([0.0, 0.0, np.nan, 0.0])
-    rejected_since = np.full(m, np.nan)
-    state_index, bias_index, delay_index = idmodels._channel_indices(layout, channels)
-    model = idmodels._args(layout, airframe)
-    limits = np.array([settings.max_substep, settings.gate, settings.gate_after, settings.gate_release,
-                       settings.divergence_nis, settings.divergence_time])
+    cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
+                     float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
+                     float(settings.nis_window))
     t = np.ascontiguousarray(t, dtype=float)
-    inputs = [np.ascontiguousarray(a, dtype=float) for a in (Z, elevator, held_elevator(elevator, settings.elevator_hold), mass)]
-    inputs.append(np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
-    noise = [np.ascontiguousarray(a, dtype=float) for a in (Q_rate, R_diag)]
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
+                        np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
+    noise = Noise(f64(Q_rate), f64(R_diag), w.wm, w.wc)
+    out = Outputs(np.full((K, n), np.nan), np.full((K, n), np.nan), np.full((K, m), np.nan), np.full((K, m), np.nan),
+                  np.full(K, np.nan), np.zeros(m, dtype=np.int64), np.empty((K if keep_covariance else 0, n, n)),
+                  np.zeros((_MAX_REPAIRS, 3)))
+    carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]))
+    model = idmodels.model_record(layout, airframe)
+    reads = idmodels.channel_record(layout, channels)
     status, value, why = _OK, 0.0, ""
     for k0 in range(0, K, CHUNK):
         try:
-            status, value = _run_steps(
-                k0, min(K, k0 + CHUNK), t, *inputs, x, P, *noise, w.wm, w.wc, w.n + w.lam, limits, state_index, bias_index,
-                delay_index, *model, xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log,
-                carry)
+            status, value = _run_steps(k0, min(K, k0 + CHUNK), readings, reads, model, noise, cfg, carry, out)
         except np.linalg.LinAlgError as exc:  # the innovation covariance became singular
             status, why = _BROKE_DOWN, str(exc)
         if status != _OK:
@@ -132,15 +188,15 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
         if progress is not None:
             k = min(K, k0 + CHUNK) - 1
             progress((k + 1) / K, f"t = {t[k]:.1f} s")
-    n_repairs = int(carry[0])
+    n_repairs = int(carry.counters[_REPAIRS])
     repairs = [ukf.repair_message(int(kind), amount) + f" at t = {t[int(step)]:.3f} s"
-               for step, kind, amount in repair_log[:min(n_repairs, _MAX_REPAIRS)]]
+               for step, kind, amount in out.repair_log[:min(n_repairs, _MAX_REPAIRS)]]
     if n_repairs > _MAX_REPAIRS:
         repairs.append(f"... and {n_repairs - _MAX_REPAIRS} more repairs")
-    result = FilterResult(t, xs, stds, P, innov, innov_std, nis, used,
-                          {c: int(rejected_count[j]) for j, c in enumerate(channels)}, repairs,
-                          P_history=P_history if keep_covariance else None)
-    k_stop = int(carry[3])
+    result = FilterResult(t, out.x, out.std, carry.P, out.innov, out.innov_std, out.nis,
+                          {c: int(out.rejected[j]) for j, c in enumerate(channels)}, repairs,
+                          P_history=out.P_history if keep_covariance else None)
+    k_stop = int(carry.counters[_STEP])
     if status == _BROKE_DOWN:
         result.diverged_at = float(t[k_stop])
         why = why or f"covariance has non-finite entries at t = {t[k_stop]:.3f} s"
@@ -148,7 +204,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     elif status == _NON_FINITE:
         result.diverged_at, result.diverged_why = float(t[k_stop]), "the state became non-finite"
     elif status == _DIVERGED:
-        result.diverged_at = float(carry[2])
+        result.diverged_at = float(carry.counters[_HIGH_SINCE])
         result.diverged_why = (f"the innovations stayed {value:.0f} times their expected size for "
                                f"{settings.divergence_time:g} s")
     return result
@@ -158,135 +214,168 @@ CHUNK = 200  # steps per compiled call between progress reports
 
 
 @kernel
-def _record_repair(repair_log, carry, step, kind, amount):
+def _record_repair(out, counters, step, kind, amount):
     if kind != ukf.REPAIR_NONE:
-        i = int(carry[0])
-        if i < repair_log.shape[0]:
-            repair_log[i, 0], repair_log[i, 1], repair_log[i, 2] = step, kind, amount
-        carry[0] += 1
+        i = int(counters[_REPAIRS])
+        if i < out.repair_log.shape[0]:
+            out.repair_log[i, 0], out.repair_log[i, 1], out.repair_log[i, 2] = step, kind, amount
+        counters[_REPAIRS] += 1
 
 
 @kernel
-def _run_steps(k0, k1, t, Z, elevator, held, mass, manoeuvre, x, P, Q_rate, R_diag, wm, wc, c, limits, state_index, bias_index,
-               delay_index, n_dyn, slots, drag_model, area, length, inertia, site,
-               xs, stds, innov, innov_std, nis, used, rejected_count, rejected_since, P_history, repair_log, carry):
-    """Run steps k0..k1-1 of the filter (see :func:`run`); ``x``, ``P``, ``carry`` and the
-    outputs are updated in place. Return (status, value): _OK, or why it stopped (the step
-    in carry[3]; for _DIVERGED the mean NIS, with its start in carry[2])."""
-    max_substep, gate, gate_after, gate_release, divergence_nis, divergence_time = (
-        limits[0], limits[1], limits[2], limits[3], limits[4], limits[5])
+def predict_k(x, P, dt, elevator, mass, model, noise, cfg):
+    """Eq. 6, the time update over an interval of ``dt`` s: the sigma points of (x, P) through
+    the process model (RK4 in substeps of at most cfg.max_substep), recombined with Q_rate dt.
+    Return (x̄, P̄, repair kind, amount); with kind REPAIR_FAILED, x and P unchanged."""
+    L, kind, amount = ukf.cholesky_repair_k(cfg.spread * P)
+    if kind == ukf.REPAIR_FAILED:
+        return x, P, kind, amount
+    n_sub = max(1, int(np.ceil(dt / cfg.max_substep - 1e-9)))
+    sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, elevator, mass, model.n_dyn, model.slots,
+                                    model.drag_model, model.area, model.length, model.inertia, model.site)
+    xp, Pp = ukf.unscented_transform_k(sig, noise.wm, noise.wc, noise.Q_rate * dt)
+    return xp, Pp, kind, amount
+
+
+@kernel
+def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
+    """Eqs. 7-8 at step k with the innovation gate (module docstring): update (carry.x,
+    carry.P) in place with the channels read at k that pass it, write the innovations and NIS,
+    and count the rejected. The sigma points are drawn once from the predicted (x, P); each
+    retry without a rejected channel reuses them. Return _OK or _BROKE_DOWN."""
+    t, Z = readings.t, readings.Z
+    x, P = carry.x, carry.P
     m = Z.shape[1]
-    keep = P_history.shape[0] > 0
+    sel = np.empty(m, dtype=np.int64)
+    n_sel = 0
+    for j in range(m):
+        if np.isfinite(Z[k, j]):
+            sel[n_sel] = j
+            n_sel += 1
+    if n_sel == 0:
+        return _OK
+    n_avail = n_sel
+    avail = sel[:n_avail].copy()
+    out_now = np.zeros(m, dtype=np.bool_)
+    exempt = np.zeros(m, dtype=np.bool_)  # out since a previous sample, for gate_release: taken
+    for j in range(m):
+        exempt[j] = np.isfinite(carry.rejected_since[j]) and t[k] - carry.rejected_since[j] >= cfg.gate_release
+    gating = cfg.gate if t[k] - t[0] >= cfg.gate_after else 0.0
+    L, kind, amount = ukf.cholesky_repair_k(cfg.spread * P)
+    _record_repair(out, carry.counters, k, kind, amount)
+    if kind == ukf.REPAIR_FAILED:
+        return _BROKE_DOWN
+    sigmas = ukf.sigma_points_k(x, L)
+    done = False
+    while not done:
+        idx = sel[:n_sel].copy()
+        zs = idmodels.measure_points(sigmas, reads.state[idx], reads.bias[idx], reads.delay[idx], readings.elevator[k],
+                                     readings.mass[k], model.n_dyn, model.slots, model.drag_model, model.area, model.length,
+                                     model.inertia, model.site)
+        z = np.empty(n_sel)
+        R = np.zeros((n_sel, n_sel))
+        for a in range(n_sel):
+            z[a] = Z[k, idx[a]]
+            R[a, a] = noise.R_diag[idx[a]]
+        xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+        n_out = 0
+        if gating > 0.0:
+            for a in range(n_sel):
+                out_now[idx[a]] = abs(y[a]) / np.sqrt(S[a, a]) > gating
+                if out_now[idx[a]] and not exempt[idx[a]]:
+                    n_out += 1
+        if n_out == 0 or (n_out > 1 and readings.manoeuvre[k]):
+            x[:] = xu
+            P[:, :] = Pu
+            for a in range(n_sel):
+                out.innov[k, idx[a]] = y[a]
+                out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
+            out.nis[k] = q / n_sel
+            done = True
+        else:
+            # one channel out, or several without a commanded manoeuvre: a spike, coincident
+            # spikes or a dropout's edge. Update without them at this sample; one still out at
+            # the next is taken from then on, for as long as it stays out. (Several out at a
+            # manoeuvre are taken above: the first sample after the elevator steps is the one
+            # that shows the lift's response to it before alpha's. Taking several out anywhere
+            # let coincident spikes in two channels through: a faulty 10 Hz flight diverged.)
+            keep_n = 0
+            for a in range(n_sel):
+                if exempt[idx[a]] or not out_now[idx[a]]:
+                    sel[keep_n] = idx[a]
+                    keep_n += 1
+            n_sel = keep_n
+            done = n_sel == 0
+    for a in range(n_avail):
+        j = avail[a]
+        taken = False
+        for b in range(n_sel):
+            taken = taken or sel[b] == j
+        if taken:
+            if not out_now[j]:  # back within the gate; one taken while still out stays exempt
+                carry.rejected_since[j] = np.nan
+        else:
+            out.rejected[j] += 1
+            if not np.isfinite(carry.rejected_since[j]):
+                carry.rejected_since[j] = t[k]
+    return _OK
+
+
+@kernel
+def divergence_watch_k(k, t, nis, counters, cfg):
+    """Return the mean NIS over the last cfg.nis_window s if it has stayed above
+    cfg.divergence_nis for cfg.divergence_time s (diverged; the time it went high is in
+    counters), else 0.0."""
+    w0 = int(counters[_NIS_START])
+    while t[w0] < t[k] - cfg.nis_window:
+        w0 += 1
+    counters[_NIS_START] = w0
+    total, count = 0.0, 0
+    for i in range(w0, k + 1):
+        if np.isfinite(nis[i]):
+            total += nis[i]
+            count += 1
+    mean_nis = total / count if count else 0.0
+    if mean_nis > cfg.divergence_nis:
+        if not np.isfinite(counters[_HIGH_SINCE]):
+            counters[_HIGH_SINCE] = t[k]
+        if t[k] - counters[_HIGH_SINCE] >= cfg.divergence_time:
+            return mean_nis
+    else:
+        counters[_HIGH_SINCE] = np.nan
+    return 0.0
+
+
+@kernel
+def _run_steps(k0, k1, readings, reads, model, noise, cfg, carry, out):
+    """Run steps k0..k1-1 of the filter (see :func:`run`): predict, gated update, watch;
+    ``carry`` and ``out`` are updated in place. Return (status, value): _OK, or why it
+    stopped (the step in carry.counters[_STEP]; for _DIVERGED the mean NIS)."""
+    t = readings.t
+    x, P = carry.x, carry.P
+    keep = out.P_history.shape[0] > 0
     for k in range(k0, k1):
-        carry[3] = k
+        carry.counters[_STEP] = k
         if k > 0:
-            dt = t[k] - t[k - 1]
-            n_sub = max(1, int(np.ceil(dt / max_substep - 1e-9)))
-            L, kind, amount = ukf.cholesky_repair_k(c * P)
-            _record_repair(repair_log, carry, k, kind, amount)
+            xp, Pp, kind, amount = predict_k(x, P, t[k] - t[k - 1], readings.held[k - 1], readings.mass[k - 1], model, noise,
+                                             cfg)
+            _record_repair(out, carry.counters, k, kind, amount)
             if kind == ukf.REPAIR_FAILED:
                 return _BROKE_DOWN, 1.0
-            sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, held[k - 1], mass[k - 1], n_dyn,
-                                            slots, drag_model, area, length, inertia, site)
-            xp, Pp = ukf.unscented_transform_k(sig, wm, wc, Q_rate * dt)
             x[:] = xp
             P[:, :] = Pp
-        # the channels read at this step, and those out of the gate long enough to be taken again
-        sel = np.empty(m, dtype=np.int64)
-        n_sel = 0
-        for j in range(m):
-            if np.isfinite(Z[k, j]):
-                sel[n_sel] = j
-                n_sel += 1
-        n_avail = n_sel
-        avail = sel[:n_avail].copy()
-        out_now = np.zeros(m, dtype=np.bool_)
-        exempt = np.zeros(m, dtype=np.bool_)  # out since a previous sample, for gate_release: taken
-        for j in range(m):
-            exempt[j] = np.isfinite(rejected_since[j]) and t[k] - rejected_since[j] >= gate_release
-        gating = gate if t[k] - t[0] >= gate_after else 0.0
-        done = n_sel == 0
-        while not done:
-            idx = sel[:n_sel].copy()
-            L, kind, amount = ukf.cholesky_repair_k(c * P)
-            _record_repair(repair_log, carry, k, kind, amount)
-            if kind == ukf.REPAIR_FAILED:
-                return _BROKE_DOWN, 1.0
-            sigmas = ukf.sigma_points_k(x, L)
-            zs = idmodels.measure_points(sigmas, state_index[idx], bias_index[idx], delay_index[idx], elevator[k], mass[k],
-                                         n_dyn, slots, drag_model, area, length, inertia, site)
-            z = np.empty(n_sel)
-            R = np.zeros((n_sel, n_sel))
-            for a in range(n_sel):
-                z[a] = Z[k, idx[a]]
-                R[a, a] = R_diag[idx[a]]
-            xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, wm, wc)
-            n_out = 0
-            if gating > 0.0:
-                for a in range(n_sel):
-                    out_now[idx[a]] = abs(y[a]) / np.sqrt(S[a, a]) > gating
-                    if out_now[idx[a]] and not exempt[idx[a]]:
-                        n_out += 1
-            if n_out == 0 or (n_out > 1 and manoeuvre[k]):
-                x[:] = xu
-                P[:, :] = Pu
-                for a in range(n_sel):
-                    innov[k, idx[a]] = y[a]
-                    innov_std[k, idx[a]] = np.sqrt(S[a, a])
-                nis[k] = q / n_sel
-                used[k] = n_sel
-                done = True
-            else:
-                # one channel out, or several without a commanded manoeuvre: a spike, coincident
-                # spikes or a dropout's edge. Update without them at this sample; one still out at
-                # the next is taken from then on, for as long as it stays out. (Several out at a
-                # manoeuvre are taken above: the first sample after the elevator steps is the one
-                # that shows the lift's response to it before alpha's. Taking several out anywhere
-                # let coincident spikes in two channels through: a faulty 10 Hz flight diverged.)
-                keep_n = 0
-                for a in range(n_sel):
-                    if exempt[idx[a]] or not out_now[idx[a]]:
-                        sel[keep_n] = idx[a]
-                        keep_n += 1
-                n_sel = keep_n
-                done = n_sel == 0
-        for a in range(n_avail):
-            j = avail[a]
-            taken = False
-            for b in range(n_sel):
-                taken = taken or sel[b] == j
-            if taken:
-                if not out_now[j]:  # back within the gate; one taken while still out stays exempt
-                    rejected_since[j] = np.nan
-            else:
-                rejected_count[j] += 1
-                if not np.isfinite(rejected_since[j]):
-                    rejected_since[j] = t[k]
+        if gated_update_k(k, readings, reads, model, noise, cfg, carry, out) != _OK:
+            return _BROKE_DOWN, 1.0
         finite = True
         for i in range(x.size):
-            xs[k, i] = x[i]
-            stds[k, i] = np.sqrt(max(P[i, i], 0.0))
+            out.x[k, i] = x[i]
+            out.std[k, i] = np.sqrt(max(P[i, i], 0.0))
             finite = finite and np.isfinite(x[i])
         if keep:
-            P_history[k] = P
+            out.P_history[k] = P
         if not finite or not np.isfinite(P).all():
             return _NON_FINITE, 0.0
-        # divergence: the mean NIS over the last 2 s, held above its limit for divergence_time
-        w0 = int(carry[1])
-        while t[w0] < t[k] - 2.0:
-            w0 += 1
-        carry[1] = w0
-        total, count = 0.0, 0
-        for i in range(w0, k + 1):
-            if np.isfinite(nis[i]):
-                total += nis[i]
-                count += 1
-        mean_nis = total / count if count else 0.0
-        if mean_nis > divergence_nis:
-            if not np.isfinite(carry[2]):
-                carry[2] = t[k]
-            if t[k] - carry[2] >= divergence_time:
-                return _DIVERGED, mean_nis
-        else:
-            carry[2] = np.nan
+        mean_nis = divergence_watch_k(k, t, out.nis, carry.counters, cfg)
+        if mean_nis > 0.0:
+            return _DIVERGED, mean_nis
     return _OK, 0.0

@@ -15,6 +15,7 @@ rows: one call covers all 2n+1 points. The zero-lift point mass of the drag mode
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -90,9 +91,28 @@ def _slots(layout: Layout) -> np.ndarray:
     return slots
 
 
-def _channel_indices(layout: Layout, channels) -> tuple:
-    """Return (what each channel reads: a state index or ACCEL_X/ACCEL_Y, its bias state or -1,
-    its delay state or -1)."""
+class ChannelRecord(NamedTuple):
+    """What each measured channel reads, for the compiled measurement model."""
+
+    state: np.ndarray  # (m,) a state index, or ACCEL_X / ACCEL_Y for the specific force
+    bias: np.ndarray  # (m,) its bias state, or -1
+    delay: np.ndarray  # (m,) its delay state, or -1
+
+
+class ModelRecord(NamedTuple):
+    """The model's constants, for the compiled process and measurement models."""
+
+    n_dyn: int  # dynamic states
+    slots: np.ndarray  # (7,) state index of each term of eq. 4, -1 where not carried
+    drag_model: bool
+    area: float  # m², S_ref
+    length: float  # m, L_ref
+    inertia: float  # kg m², I_z
+    site: float  # m above sea level
+
+
+def channel_record(layout: Layout, channels) -> ChannelRecord:
+    """Return what each of ``channels`` reads in ``layout``."""
     state, bias, delay = [], [], []
     for ch in channels:
         if ch in layout.delays and ch != "altitude":
@@ -109,12 +129,12 @@ def _channel_indices(layout: Layout, channels) -> tuple:
         else:
             raise ValueError(f"no measurement model for channel {ch!r}")
         bias.append(layout.index(f"bias_{ch}") if ch in layout.biases else -1)
-    return np.array(state, dtype=np.int64), np.array(bias, dtype=np.int64), np.array(delay, dtype=np.int64)
+    return ChannelRecord(np.array(state, dtype=np.int64), np.array(bias, dtype=np.int64), np.array(delay, dtype=np.int64))
 
 
-def _args(layout: Layout, airframe: Airframe) -> tuple:
-    return (layout.n_dyn, _slots(layout), layout.model == "drag", float(airframe.reference_area),
-            float(airframe.reference_length), float(airframe.inertia), float(airframe.site_altitude))
+def model_record(layout: Layout, airframe: Airframe) -> ModelRecord:
+    return ModelRecord(layout.n_dyn, _slots(layout), layout.model == "drag", float(airframe.reference_area),
+                       float(airframe.reference_length), float(airframe.inertia), float(airframe.site_altitude))
 
 
 # --- the compiled model: one sigma point at a time, every point in one call -------------------
@@ -255,20 +275,20 @@ def coefficients(layout: Layout, X, elevator, airframe: Airframe):
 
 def derivatives(layout: Layout, X, elevator, mass, airframe: Airframe):
     """Return d/dt of the dynamic states at states ``X`` (N, n), shape (N, n_dyn)."""
-    return derivatives_points(np.ascontiguousarray(X, dtype=float), float(elevator), float(mass), *_args(layout, airframe))
+    return derivatives_points(np.ascontiguousarray(X, dtype=float), float(elevator), float(mass), *model_record(layout, airframe))
 
 
 def propagate(layout: Layout, X, dt, n_sub, elevator, mass, airframe: Airframe):
     """Integrate every sigma point over ``dt`` with ``n_sub`` RK4 substeps; parameters and biases are held."""
     return propagate_points(np.ascontiguousarray(X, dtype=float), float(dt), int(n_sub), float(elevator), float(mass),
-                            *_args(layout, airframe))
+                            *model_record(layout, airframe))
 
 
 def measure(layout: Layout, X, channels, elevator, mass, airframe: Airframe):
     """Return the predicted readings of ``channels`` at sigma points ``X``, shape (N, len(channels))."""
-    state_index, bias_index, delay_index = _channel_indices(layout, channels)
-    return measure_points(np.ascontiguousarray(X, dtype=float), state_index, bias_index, delay_index, float(elevator),
-                          float(mass), *_args(layout, airframe))
+    reads = channel_record(layout, channels)
+    return measure_points(np.ascontiguousarray(X, dtype=float), reads.state, reads.bias, reads.delay, float(elevator),
+                          float(mass), *model_record(layout, airframe))
 
 
 def flight_path(layout: Layout, X):

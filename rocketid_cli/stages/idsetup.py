@@ -65,7 +65,7 @@ def elevator_reversals(elevator) -> float:
 
 # The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
 TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
-                   "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis",
+                   "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "nis_window",
                               "elevator_hold", "elevator_smoothing", "elevator_lag"),
                    "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
 

@@ -1,4 +1,5 @@
-"""The report's figures, from a :class:`rocketid_cli.stages.report.Summary`'s series.
+"""The report's figures, drawn from a :class:`rocketid_cli.stages.report.Summary`'s series (the stage computed
+every number in it).
 
 One consistent style, labelled axes with units; each function returns a matplotlib Figure
 or None when the data for it are absent.
@@ -12,7 +13,6 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from scipy import stats  # noqa: E402
 
 STYLE = {
     "figure.figsize": (8.0, 4.2), "figure.dpi": 100, "axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False,
@@ -91,25 +91,23 @@ def parameters(s):
 
 
 def collinearity(s):
-    if s.get("elevator") is None or s.get("alpha_tel") is None and "alpha" not in s:
+    c = s.get("collinearity")
+    if c is None:
         return None
-    t = s["t_tel"]
-    alpha = s["alpha_tel"] if s.get("alpha_tel") is not None else np.interp(t, s["t_id"], s["alpha"])
-    label = s["alpha_label"] if s.get("alpha_tel") is not None else "estimated α"
-    de = s["elevator"]
+    t, alpha, de = c["t"], c["alpha"], c["elevator"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(9, 3.6), gridspec_kw={"width_ratios": [2, 1]})
-    a1.plot(t, np.degrees(alpha), color=C["identified"], label=label)
+    a1.plot(t, np.degrees(alpha), color=C["identified"], label=c["label"])
     a1.plot(t, np.degrees(de), color=C["table"], label="δe")
     a1.set_xlabel("time (s)")
     a1.set_ylabel("angle (deg)")
     a1.legend(loc="best")
     ok = np.isfinite(alpha) & np.isfinite(de)
     a2.plot(np.degrees(de[ok]), np.degrees(alpha[ok]), ".", ms=2, color=C["identified"])
-    if ok.sum() > 3 and np.std(de[ok]) > 0:
-        fit = stats.linregress(de[ok], alpha[ok])
-        xs = np.linspace(de[ok].min(), de[ok].max(), 2)
-        a2.plot(np.degrees(xs), np.degrees(fit.intercept + fit.slope * xs), color=C["reference"],
-                label=f"α ≈ {fit.slope:.2f} δe, r = {fit.rvalue:.2f}")
+    fit = c["fit"]
+    if fit is not None:
+        xs = np.array(fit["range"])
+        a2.plot(np.degrees(xs), np.degrees(fit["intercept"] + fit["slope"] * xs), color=C["reference"],
+                label=f"α ≈ {fit['slope']:.2f} δe, r = {fit['r']:.2f}")
         a2.legend(loc="best")
     a2.set_xlabel("δe (deg)")
     a2.set_ylabel("α (deg)")
@@ -175,9 +173,8 @@ def consistency(s):
         axes[0].legend(loc="best")
     ax = axes[-1]
     nis = s["nis"]
-    m = max(1, len(inn))
+    lo, hi, m = s["nis_bounds"]
     ax.plot(s["t_id"], nis, color=C["identified"], lw=0.8, label="NIS / m")
-    lo, hi = stats.chi2.ppf([0.025, 0.975], m) / m
     ax.axhline(lo, color=C["reference"], ls="--", lw=0.8, label=f"χ² 95 % bounds (m = {m})")
     ax.axhline(hi, color=C["reference"], ls="--", lw=0.8)
     ax.set_yscale("log")

@@ -68,6 +68,16 @@ def write_html(summary, output, generated_at=None):
 
 def write_markdown(summary, output, generated_at=None):
     """Write Markdown with its figures as PNG files in ``<name>_files/`` beside it."""
+    ctx = _context(summary, generated_at)
+    write_markdown_files(output, figures.make_all(summary.series),
+                         lambda items: _env().get_template("report.md.j2").render(figures=items, **ctx))
+
+
+def write_markdown_files(output, figs, render):
+    """Write the Markdown ``render(items)`` returns to ``output``, with the figures ``figs``
+    ([(key, title, figure)]) as PNG files in ``<name>_files/`` beside it; ``items`` gives each
+    figure's key, title and path relative to ``output``. The folder is staged and renamed into
+    place, and the Markdown written atomically after it: a failure leaves neither half-written."""
     output = Path(output)
     folder_name = f"{output.stem}_files"
     final = output.parent / folder_name
@@ -75,13 +85,12 @@ def write_markdown(summary, output, generated_at=None):
     staging = Path(tempfile.mkdtemp(dir=output.parent, prefix=f".{folder_name}."))
     staging.chmod(0o755)
     try:
-        figs = []
-        for i, (key, title, fig) in enumerate(figures.make_all(summary.series), start=1):
+        items = []
+        for i, (key, title, fig) in enumerate(figs, start=1):
             name = f"figure{i:02d}-{key}.png"
             fig.savefig(staging / name, format="png", dpi=110, metadata={"Software": None}, bbox_inches="tight")
-            figs.append({"key": key, "title": title, "path": f"{folder_name}/{name}"})
-        md = _env().get_template("report.md.j2").render(figures=figs, **_context(summary, generated_at))
-        md = re.sub(r"\n{3,}", "\n\n", md)
+            items.append({"key": key, "title": title, "path": f"{folder_name}/{name}"})
+        md = re.sub(r"\n{3,}", "\n\n", render(items))
         if final.exists():
             shutil.rmtree(final)
         staging.rename(final)

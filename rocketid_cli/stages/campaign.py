@@ -436,9 +436,10 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
                 if cluster is not None:
                     cluster.close()
     from ..report.campaign import write_summary
+    from .campaign_summary import figure_data, summarise
 
     frame = read_results(out_dir)
-    html, md = write_summary(campaign, frame, out_dir)
+    html, md = write_summary(summarise(campaign, frame), figure_data(campaign, frame), out_dir)
     return {"cases": len(cases), "skipped": len(done), "ran": len(todo), "failed": int((frame["status"] != "ok").sum()),
             "failed_now": failed_now, "seconds": time.perf_counter() - t0, "summary": [html, md], "dataset": out_dir / "results"}
 

@@ -1,4 +1,5 @@
-"""The campaign's summary: error statistics against each dispersion (rendered by report.campaign)."""
+"""The campaign's summary: error statistics against each dispersion, and the numbers behind its
+figures (report.campaign renders both)."""
 
 from __future__ import annotations
 
@@ -78,3 +79,48 @@ def summarise(campaign, frame) -> dict:
         "failures": [{"case": int(r.case), "error": r.error} for r in frame[frame["status"] != "ok"].itertuples()],
         "identify": campaign.identify, "metrics": METRICS,
     }
+
+
+def figure_data(campaign, frame) -> list:
+    """Return the numbers behind the summary's figures (report.campaign draws them): the lift
+    parameters' error against the sample rate (the paper's §4.4 claim), then, for each varied
+    dispersion, the error metrics of every case against it with the group medians."""
+    frame = _with_abs(frame)
+    ok = frame[frame["status"] == "ok"]
+    out = []
+    names = {d.name for d in campaign.dispersions}
+    rate = next((d for d in campaign.dispersions if d.name == "rate"), None)
+    if rate is not None and (rate.kind == "range" or len(rate.values) > 1):
+        split = [(None, ok)] if "excitation" not in ok else [(v, ok[ok["excitation"] == v]) for v in (False, True)]
+        panels = []
+        for p in ("cl_alpha", "cl_delta_e"):
+            lines = []
+            for exc, rows in split:
+                if not len(rows):
+                    continue
+                err = rows.groupby("rate")[f"err_{p}_pct"]
+                med = err.apply(lambda s: finite_quantile(np.abs(s), 0.5))
+                q90 = err.apply(lambda s: finite_quantile(np.abs(s), 0.9))
+                lines.append({"name": "" if exc is None else ("excited" if exc else "not excited"),
+                              "rates": med.index.to_numpy(dtype=float), "median": med.to_numpy(), "p90": q90.to_numpy()})
+            panels.append({"param": p, "lines": lines})
+        out.append({"kind": "rate", "key": "rate-claim", "rates": sorted(float(r) for r in ok["rate"].unique()), "panels": panels,
+                    "title": "Lift parameters' error against sample rate" + (", with and without excitation"
+                                                                            if "excitation" in names else "")})
+    for d in campaign.dispersions:
+        if not ((d.kind == "choice" and len(d.values) > 1) or d.kind == "range"):
+            continue
+        stats = list(groups(ok, d))
+        categorical = d.kind == "choice" and not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in d.values)
+        xm = [float(i) if categorical else float(x) for i, (_, x, _) in enumerate(stats)]
+        panels = []
+        for col, label in METRICS:
+            if d.kind == "choice":
+                cases = [(np.full(len(rows), float(i) if categorical else float(x)), rows[col].to_numpy(dtype=float))
+                         for i, (_, x, rows) in enumerate(stats)]
+            else:
+                cases = [(ok[d.column].to_numpy(dtype=float), ok[col].to_numpy(dtype=float))]
+            panels.append({"label": label, "cases": cases, "medians": (xm, [finite_quantile(rows[col], 0.5) for _, _, rows in stats])})
+        out.append({"kind": "against", "key": d.column, "title": f"Errors against {d.name}", "xlabel": d.name,
+                    "ticks": [name for name, _, _ in stats] if categorical else None, "panels": panels})
+    return out

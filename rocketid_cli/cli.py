@@ -183,7 +183,8 @@ def identify(
         for name, b in m["biases"].items():
             _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
         for name, d in m.get("delays", {}).items():
-            _say(quiet, f"  delay {name:8s} {d['value']:10.4g} ± {d['std']:.3g} s  ({d['source']})")
+            sigma = f"± {d['std']:.3g} s" if d["std"] is not None else f"s (a grid search in {d['grid_step']:g} s steps)"
+            _say(quiet, f"  delay {name:8s} {d['value']:10.4g} {sigma}  ({d['source']})")
         if m["smoothed"]:
             _say(quiet, "smoothed (offline, window mean):")
             for name, p in m["smoothed"]["parameters"].items():

@@ -33,6 +33,7 @@ from .earth import R_EARTH, gravity_point
 from .jit import kernel
 
 H, V, PHI, ALPHA, OMEGA = range(5)
+MIN_SPEED = 1.0  # m/s: a speed below this is held here in the equations (no division by ~0)
 
 
 def dynamic_pressure(altitude, velocity, site_altitude=0.0):

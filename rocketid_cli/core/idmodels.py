@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import aero, eom
+from .eom import MIN_SPEED
 from .atmosphere import isa_point
 from .jit import kernel
 
@@ -29,7 +30,6 @@ DYNAMIC = {
     "drag": ("altitude", "velocity", "flight_path"),
 }
 PARAMETERS = {"full": aero.FULL, "lumped": aero.LUMPED, "drag": aero.DRAG}
-MIN_SPEED = 1.0  # m/s: sigma points below this are held here in the equations (no division by ~0)
 
 
 @dataclass(frozen=True)
@@ -160,14 +160,15 @@ def _dynamic(row, n_dyn):
 
 @kernel
 def _loads(p, drag_model, h, v, alpha, omega, elevator, area, length, site):
-    """Return (lift, drag, moment) for the terms ``p`` at altitude h and airspeed v (the
-    coefficients see the airspeed held at MIN_SPEED)."""
+    """Return (lift, drag, moment) for the terms ``p`` at altitude h and airspeed v (held at
+    MIN_SPEED)."""
+    v = max(v, MIN_SPEED)
     _, _, rho, _ = isa_point(h + site)
     qs = 0.5 * rho * v**2 * area
     if drag_model:
         return 0.0, qs * p[2], 0.0
     cl, cd, cm = aero.coefficients_point(p[0], p[1], p[2], p[3], p[4], p[5], p[6], alpha, elevator, omega,
-                                         max(v, MIN_SPEED), length)
+                                         v, length)
     return qs * cl, qs * cd, qs * length * cm
 
 

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .rules import EARLY_SPIKE_SIGMAS, MOVED_SIGMAS, SPIKE_SIGMAS
+from .stats import mad_noise
 from .jit import kernel
 
 DEFAULT_LAG = 0.1  # s
@@ -103,7 +105,6 @@ def _fixed_lag(t, xf, Pf, xp, Pp, lag, out):
     return total / n
 
 
-SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
 
 
 def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS, reach: int = 3):
@@ -131,6 +132,47 @@ def isolated_spikes(y, noise_sigma: float, sigmas: float = SPIKE_SIGMAS, reach: 
     dev = np.abs(y[k] - line)
     mask[k] = (dev > sigmas * noise_sigma) & (np.abs(y[b] - y[a]) * 2.0 / (b - a) < 0.5 * dev)
     return mask
+
+
+def elevator_reversals(elevator) -> float:
+    """Return the fraction of samples at which the elevator reverses direction by more than
+    MOVED_SIGMAS times its noise on both sides: a doublet shorter than two samples shows as a
+    zigzag (16 % of the default excited flight's samples at 10 Hz, 4 % at 20 Hz, under 1 %
+    unexcited)."""
+    de = np.asarray(elevator, dtype=float)
+    de = de[np.isfinite(de)]
+    if de.size < 4:
+        return 0.0
+    d = np.diff(de)
+    big = MOVED_SIGMAS * mad_noise(de, 1e-6)
+    zig = (np.sign(d[1:]) != np.sign(d[:-1])) & (np.abs(d[1:]) > big) & (np.abs(d[:-1]) > big)
+    return float(zig.mean())
+
+
+def moved(elevator, noise_sigma: float):
+    """Return the steps (K,) at which the elevator moved by more than MOVED_SIGMAS noise sigmas
+    since the previous sample: a commanded manoeuvre."""
+    return np.abs(np.diff(elevator, prepend=elevator[:1])) > MOVED_SIGMAS * noise_sigma
+
+
+def early_spikes(Z, t, sigmas, gate_after: float, moved=None):
+    """Blank (NaN, in place) the isolated spikes of each column of ``Z`` (K, m) in the filter's
+    first ``gate_after`` s, before its gate applies (while the state is still settling):
+    readings more than EARLY_SPIKE_SIGMAS noise sigmas (``sigmas``, (m,)) off the mean of their
+    agreeing neighbours. Return the count blanked per column (m,). Later spikes are the
+    innovation gate's. A reading within two samples of a commanded manoeuvre (``moved``, (K,))
+    is the vehicle answering it (a doublet shows in a_y and the gyro as a one-sample peak) and
+    is kept."""
+    early = t < t[0] + gate_after
+    if moved is not None and moved.any():
+        near = np.convolve(moved.astype(float), np.ones(5), mode="same") > 0
+        early = early & ~near
+    counts = np.zeros(Z.shape[1], dtype=int)
+    for j in range(Z.shape[1]):
+        mask = isolated_spikes(Z[:, j], sigmas[j], EARLY_SPIKE_SIGMAS) & early
+        Z[mask, j] = np.nan
+        counts[j] = int(mask.sum())
+    return counts
 
 
 def felt(candidates, t, y, pitch_rate, sensitivity):

@@ -40,7 +40,7 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
     de_of = lambda tt: 0.0 if elevator is None else float(np.interp(tt, t, elevator))  # noqa: E731
 
     def f(tt, x):
-        h, v = x[0], max(x[1], 1.0)
+        h, v = x[0], max(x[1], eom.MIN_SPEED)
         _, _, rho, sound = isa(h + site)
         q = 0.5 * rho * v * v
         m = float(np.interp(tt, t, mass))

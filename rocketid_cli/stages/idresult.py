@@ -1,30 +1,109 @@
-"""The identification table and its metadata from a filter run: one row per step with the
-states, parameters, biases and delays and their sigma, the coefficients along the flight, the
-innovations and the NIS; the final estimates, correlations, convergence time and delays.
+"""identify's last step: the identification table and its metadata, built from the plan and
+the passes' outcome. One row per step with the states, parameters, biases and delays and their
+sigma, the coefficients along the flight, the innovations and the NIS; the metadata has the
+final estimates, correlations, convergence time, biases, delays and every setting's source.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
-from .idsetup import BOOST_LAGS
-
-CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
-CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
-CONVERGED_HOLD = 2.0  # over this many seconds
+from ..core.rules import CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, LUMPED_FIT, POORLY_IDENTIFIED
+from .idpasses import fast_elevator_text
+from .idplan import REMOVED
 
 
-def delay_record(probed, carried, boost_lag) -> dict:
+@dataclass
+class IdentifyResult:
+    columns: dict
+    metadata: dict
+    warnings: list
+    settings: dict  # the command's settings, for the file's metadata
+
+
+def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> IdentifyResult:
+    """Return the table and metadata of the outcome of ``plan``'s passes (and of auto's
+    ``comparison`` of two models, or None); ``settings`` are the command's, for the file."""
+    layout, result, t = outcome.layout, outcome.result, plan.t
+    fs = plan.settings
+    warnings = list(plan.warnings)
+    if plan.fast_elevator:
+        warnings.append(f"{fast_elevator_text(plan)}: the elevator's terms and the pitching moment are unreliable; log it "
+                        "faster, or end the window (--end) before the excitation")
+    for ch, count in result.rejected.items():
+        if count:
+            warnings.append(f"{count} {ch} readings failed the {fs.gate:g}-sigma innovation gate and were not used")
+    if result.repairs:
+        warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
+    columns_ = columns(layout, result, t, plan.elevator, plan.mass, plan.airframe, plan.channels)
+    summary_ = summary(layout, result, t)
+    smoothed_ = None
+    if outcome.smoothed is not None:
+        smoothed_ = smoothed(layout, *outcome.smoothed, t, plan.elevator, plan.airframe, columns_)
+    for p in layout.params:
+        if summary_["parameters"][p]["rel_std_pct"] > 100 * POORLY_IDENTIFIED:
+            warnings.append(f"{p} is poorly identified: relative sigma {summary_['parameters'][p]['rel_std_pct']:.0f} %")
+    params = summary_["parameters"]
+    states = {b: {**params.pop(f"bias_{b}"), "source": "estimated in flight"} for b in layout.biases}
+    removed = {b: {"value": v.value, "std": v.std, "source": v.source} for b, v in outcome.biases.items() if v.treatment == REMOVED}
+    carried = {d: params.pop(f"delay_{d}") for d in layout.delays}
+    choice = plan.choice
+    metadata = {
+        "model": layout.model,
+        "model_reason": choice.reason if comparison is None else comparison.reason(choice.collinear_reason),
+        "alpha_elevator_correlation": choice.r,
+        "window": {"start": plan.window.start, "end": plan.window.end, "reason": plan.window.reason, "steps": int(t.size)},
+        **summary_,
+        "biases": {**states, **removed},
+        "bias_estimation": "on" if outcome.biases else "off",
+        "delays": delay_record(outcome.probed, carried, plan.altitude_shift, plan.boost),
+        "channels": list(plan.channels),
+        "tuning": {
+            "measurement_noise": {c: {"sigma": n.sigma, "unit": n.unit, "source": n.source} for c, n in plan.noise.items()},
+            "priors": {p: {"value": v.value, "std": v.std, "source": v.source}
+                       for p, v in _candidate(plan, layout.model).priors.items()},
+            "bias_priors": {b: {"value": outcome.biases[b].value, "std": outcome.biases[b].std,
+                                "source": outcome.biases[b].source} for b in layout.biases},
+            "process_noise_per_sqrt_s": dict(zip(layout.names, outcome.q)),
+            "sigma_points": {"alpha": fs.alpha, "beta": fs.beta, "kappa": fs.kappa},
+            "gate_sigma": fs.gate,
+            "gate_release_s": fs.gate_release,
+            "max_substep": fs.max_substep,
+            "elevator_hold": fs.elevator_hold,
+            "elevator": plan.elevator_record,
+            "initial_state": dict(zip(layout.names, outcome.x0.tolist())),
+            "initial_speed_from": plan.initial_speed_from,
+            "initial_std": dict(zip(layout.names, outcome.sig0.tolist())),
+        },
+        "smoothed": smoothed_,
+        "gate_rejections": result.rejected,
+        "covariance_repairs": len(result.repairs),
+        "warnings": warnings,
+        "vehicle": vehicle_meta,
+    }
+    if comparison is not None:
+        metadata["model_comparison"] = {"accel_y_innovation_rms": comparison.accel_y_rms, "threshold": LUMPED_FIT}
+    return IdentifyResult(columns_, metadata, warnings, settings)
+
+
+def _candidate(plan, model):
+    return next(c for c in plan.candidates if c.layout.model == model)
+
+
+def delay_record(probed, carried, boost_shift, boost) -> dict:
     """The metadata's ``delays``: {channel: value (s), std, unit, source} from the first pass's
     probe of a dropped delay state (``probed``), the final estimate of a carried one
-    (``carried``) and the delay fitted to the boost that was taken out of the altitude first."""
+    (``carried``) and the delay fitted to the boost (``boost``, a BoostFit) that was taken out of
+    the altitude first (``boost_shift``, s, or None). A delay found by the boost fit alone has no
+    sigma (``std`` null): the fit is a grid search, and its ``grid_step`` is given instead."""
     out = {}
     for ch, p in {**probed, **carried}.items():
-        out[ch] = {"value": p["value"], "std": p["std"], "unit": "s",
-                   "source": p.get("source", "estimated in flight")}
-    if boost_lag is not None:
+        out[ch] = {"value": p["value"], "std": p["std"], "unit": "s", "source": p.get("source", "estimated in flight")}
+    if boost_shift is not None:
         a = out.get("altitude")
         if a is None:  # no delay state (the drag model)
             state = ""
@@ -32,11 +111,12 @@ def delay_record(probed, carried, boost_lag) -> dict:
             state = f"; then {a['value']:+.4g} s {a['source']}"
         else:
             state = f"; the rest ({a['value']:+.4g} s) {a['source'].replace('estimated in a first filter pass; ', '')}"
-        step = float(BOOST_LAGS[1] - BOOST_LAGS[0])
-        out["altitude"] = {"value": float(boost_lag + (a["value"] if a is not None and "altitude" in carried else 0.0)),
-                           "std": a["std"] if a is not None else step, "unit": "s",
-                           "source": f"fitted to the boost ({boost_lag:.3f} s, on a {step:g} s grid) and taken out of the "
-                                     "readings" + state}
+        out["altitude"] = {"value": float(boost_shift + (a["value"] if a is not None and "altitude" in carried else 0.0)),
+                           "std": a["std"] if a is not None else None, "unit": "s",
+                           "source": f"fitted to the boost ({boost_shift:.3f} s, on a {boost.grid_step:g} s grid) and taken "
+                                     "out of the readings" + state}
+        if a is None:
+            out["altitude"]["grid_step"] = boost.grid_step
     return out
 
 

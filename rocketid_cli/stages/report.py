@@ -12,8 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from ..core import aero
+from ..core.eom import MIN_SPEED
 from ..errors import UsageError, WorkFailed
 from ..tables import atomic_write, read_table
 from ..vehicle import vehicle_from_metadata
@@ -91,6 +93,9 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
     series["alpha_tel"] = (tel["true_alpha"] if truth else tel["alpha"] if present(tel, "alpha") else None)
     series["alpha_tel"] = None if series["alpha_tel"] is None else series["alpha_tel"].to_numpy(dtype=float)[sel]
     series["alpha_label"] = "true α" if truth else "logged α"
+    series["collinearity"] = _collinearity(series)
+    m = max(1, len(series["innovations"]))  # NIS / m of a consistent filter: chi² with m degrees of freedom, over m
+    series["nis_bounds"] = (*(float(b) for b in stats.chi2.ppf([0.025, 0.975], m) / m), m)
     series["recon"] = {c: rec[c].to_numpy(dtype=float) for c in rec.columns}
     # References for the coefficients and parameters: the truth where the telemetry has it,
     # else the vehicle's table at the filter's states.
@@ -113,7 +118,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         alpha = series.get("alpha", np.zeros(ti.size))
         c = vehicle.aero_table(series["mach"], alpha, de)
         omega = ident["pitch_rate"].to_numpy(dtype=float) if "pitch_rate" in ident.columns else np.zeros(ti.size)
-        v = np.maximum(ident["velocity"].to_numpy(dtype=float), 1.0)
+        v = np.maximum(ident["velocity"].to_numpy(dtype=float), MIN_SPEED)
         series["reference"] = {"cd": c[:, 0], "cl": c[:, 1], "cm": aero.damped_moment(c[:, 2], c[:, 3], omega, v, vehicle.reference_length)}
         series["reference_label"] = "table"
         series["param_reference"] = {p: v_["value"] for p, v_ in imeta["tuning"]["priors"].items()}
@@ -124,6 +129,23 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         series["table_drag"] = (mach, vehicle.aero_table(mach, 0.0, 0.0)[:, 0])
     metrics["metrics_version"] = 1
     return Summary(metrics=metrics, series=series)
+
+
+def _collinearity(series):
+    """The α and δe the collinearity figure shows (paper Fig. 13), with the line α = a + b δe
+    fitted to them and its r; None without an elevator or an α."""
+    if series["elevator"] is None or series["alpha_tel"] is None and "alpha" not in series:
+        return None
+    t, de = series["t_tel"], series["elevator"]
+    logged = series["alpha_tel"] is not None
+    alpha = series["alpha_tel"] if logged else np.interp(t, series["t_id"], series["alpha"])
+    ok = np.isfinite(alpha) & np.isfinite(de)
+    fit = None
+    if ok.sum() > 3 and np.std(de[ok]) > 0:
+        r = stats.linregress(de[ok], alpha[ok])
+        fit = {"slope": float(r.slope), "intercept": float(r.intercept), "r": float(r.rvalue),
+               "range": (float(de[ok].min()), float(de[ok].max()))}
+    return {"t": t, "alpha": alpha, "elevator": de, "label": series["alpha_label"] if logged else "estimated α", "fit": fit}
 
 
 _CONDITION = re.compile(r"^\s*(?P<name>[a-z][a-z_0-9]*)(?::(?P<arg>[a-z_0-9]+))?\s*(?:(?P<op>[<>]=?)\s*(?P<value>[-+0-9.eE]+))?\s*$")

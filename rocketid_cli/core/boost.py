@@ -1,0 +1,96 @@
+"""The boost fit: the launch angle, the barometer's delay and the state at the window's start,
+from the axial accelerometer and the altitude between liftoff and burnout.
+
+The axial accelerometer reads (T - D)/m along the body; with zero lift the boost is the
+point mass of :func:`.eom.point_mass` driven by that specific force,
+
+    dh/dt = V sin(gamma),  dV/dt = a_x - g sin(gamma),  dgamma/dt = -(g/V - V/r) cos(gamma),
+
+from rest at liftoff, integrated by :func:`.rk4.rk4_step` for every candidate launch angle at
+once; the path starts to turn once the vehicle has left a rail of the given length (else at
+BOOST_TURN_SPEED). The launch angle gamma_0 and the delay tau are the pair whose altitude
+history, read tau late (the pad altitude before liftoff), best matches the log's from liftoff
+to burnout: least squares on a grid (gamma_0 in BOOST_ANGLE_WINDOW_DEG steps about the
+vehicle's launch elevation where given, else BOOST_ANGLES_DEG; tau on BOOST_LAGS, refined by a
+parabola). The motion starts at liftoff, which the accelerometer times, and a barometer that
+lags shows it late: the boost separates the two. The same equations then carry V and gamma on
+to the window's start on the accelerometer alone (past any transient at burnout).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .eom import point_mass
+from .rk4 import rk4_step
+from .rules import (BOOST_ANGLE_WINDOW_DEG, BOOST_ANGLES_DEG, BOOST_LAGS, BOOST_MIN_SPEED, BOOST_TURN_SPEED)
+
+
+class BoostFit(NamedTuple):
+    speed: float  # m/s at the window's start
+    flight_path: float  # rad at the window's start
+    delay: float  # s, the barometer's
+    rms: float  # m, the fit's RMS altitude residual with that delay
+    rms_no_delay: float  # m, and with none
+    grid_step: float  # s, the delay grid's step (the parabola refines within it)
+
+
+def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None):
+    """Return the :class:`BoostFit` of the readings (t (K,) s, accel_x (K,) m/s², altitude (K,) m
+    above the site; NaN = missing) from ``liftoff`` to ``burnout`` carried on to ``t_start``, or
+    None where the boost holds too few readings or leaves the vehicle slower than
+    BOOST_MIN_SPEED. ``launch_angle`` (rad) and ``rail_length`` (m) are the vehicle's, where
+    known (module docstring)."""
+    sel = (t >= liftoff) & (t <= t_start)
+    ts = t[sel]
+    fit = ts <= burnout
+    a, h = accel_x[sel], altitude[sel]
+    if ts.size < 10 or fit.sum() < 10 or not np.isfinite(a).any():
+        return None
+    a = np.interp(ts, ts[np.isfinite(a)], a[np.isfinite(a)])
+    h0 = float(np.nanmedian(altitude[t < liftoff])) if (t < liftoff).any() else float(h[0])
+    if launch_angle is None:
+        lo, hi, step = BOOST_ANGLES_DEG
+        gammas = np.radians(np.arange(lo, hi + 1e-4, step))
+    else:
+        half, step = BOOST_ANGLE_WINDOW_DEG
+        gammas = launch_angle + np.radians(np.arange(-half, half + 1e-4, step))
+        gammas = gammas[gammas <= np.pi / 2]
+
+    def rates(time, x):
+        """d/dt of x = [h, V, gamma, distance along the path] (4, candidates)."""
+        v = np.maximum(x[1], 1e-9)
+        dh, dv, dgamma = point_mass(x[0], v, x[2], 0.0, -np.interp(time, ts, a), 1.0, site_altitude)
+        on_rail = (x[3] < rail_length) if rail_length is not None else (x[1] <= BOOST_TURN_SPEED)
+        return np.stack([dh, dv, np.where(on_rail, 0.0, dgamma), v])
+
+    x = np.stack([np.full(gammas.size, h0), np.zeros(gammas.size), gammas, np.zeros(gammas.size)])
+    alt = np.empty((ts.size, gammas.size))
+    alt[0] = h0
+    for i in range(1, ts.size):
+        x = rk4_step(rates, ts[i - 1], x, ts[i] - ts[i - 1])
+        x[1] = np.maximum(x[1], 0.0)  # on the pad the thrust has not yet overcome gravity
+        alt[i] = x[0]
+    ok = np.isfinite(h) & fit
+    tq, hq = ts[ok], h[ok]
+    costs = np.empty((BOOST_LAGS.size, gammas.size))
+    for k, tau in enumerate(BOOST_LAGS):
+        q = tq - tau  # the barometer reads the altitude tau ago
+        j = np.clip(np.searchsorted(ts, q, side="right") - 1, 0, ts.size - 2)
+        w = np.clip((q - ts[j]) / (ts[j + 1] - ts[j]), 0.0, 1.0)[:, None]
+        model = alt[j] * (1 - w) + alt[j + 1] * w
+        model[q < ts[0]] = h0
+        costs[k] = np.mean((model - hq[:, None]) ** 2, axis=0)
+    k, c = np.unravel_index(int(np.argmin(costs)), costs.shape)
+    step = float(BOOST_LAGS[1] - BOOST_LAGS[0])
+    tau = float(BOOST_LAGS[k])
+    if 0 < k < BOOST_LAGS.size - 1:  # a parabola through the three costs about the minimum
+        y0, y1, y2 = costs[k - 1, c], costs[k, c], costs[k + 1, c]
+        den = y0 - 2 * y1 + y2
+        if den > 0:
+            tau += 0.5 * (y0 - y2) / den * step
+    if x[1, c] <= BOOST_MIN_SPEED:
+        return None
+    return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step)

@@ -1,0 +1,105 @@
+"""Where the identification filter starts: the sensor biases read on the pad, and the
+dynamic state at the window's start.
+
+Channels are passed as a dict of arrays, name -> (K,) (NaN = missing), holding only the
+channels the log has.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .atmosphere import G0
+from .rules import (BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, INITIAL_ALPHA_LIMIT, INITIAL_SIGMA, MIN_SIN_GAMMA,
+                    MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL)
+from .stats import robust_mean
+
+
+def pad_biases(t, channels, liftoff, wanted, noise, elevation=None) -> dict:
+    """Return {channel: (bias, sigma)} of the channels in ``wanted`` measured on the pad, before
+    ``liftoff`` (s).
+
+    At rest on the rail the gyro reads its bias, and the accelerometers read gravity resolved
+    on the body axes, a_x = g sin(phi) + b_x and a_y = g cos(phi) + b_y, with the pitch phi
+    logged on the pad, or else the vehicle's launch ``elevation`` (rad). ``noise`` gives each
+    channel's noise sigma; a bias's sigma is the mean's, with PAD_DRIFT for the drift from the
+    pad to the flight. Needs PAD_MIN_SAMPLES pad samples at rest (the altitude still and the
+    accelerometers reading about one g), and one of those attitudes for the accelerometers.
+    Robust statistics throughout: a spike on the pad must not move a bias or hide the pad.
+    """
+    if liftoff is None:
+        return {}
+    pad = t < liftoff - PAD_CLEAR
+    if pad.sum() < PAD_MIN_SAMPLES:
+        return {}
+    col = lambda c: channels[c][pad]  # noqa: E731
+    h = col("altitude")
+    axes = [col(c) for c in ("accel_x", "accel_y") if c in channels]
+    g_read = np.sqrt(sum(np.nanmedian(a) ** 2 for a in axes))
+    if np.nanpercentile(h, 95) - np.nanpercentile(h, 5) > PAD_STILL or (len(axes) == 2 and abs(g_read / G0 - 1.0) > PAD_ONE_G):
+        return {}
+    out = {}
+    if "pitch_rate" in wanted and "pitch_rate" in channels:
+        mean, kept = robust_mean(col("pitch_rate"))
+        out["pitch_rate"] = (mean, float(np.hypot(noise["pitch_rate"] / np.sqrt(kept), PAD_DRIFT["pitch_rate"])))
+    phi = robust_mean(col("pitch"))[0] if "pitch" in channels and np.isfinite(col("pitch")).any() else elevation
+    if phi is not None:
+        for c, comp in (("accel_x", np.sin(phi)), ("accel_y", np.cos(phi))):
+            if c in wanted and c in channels:
+                mean, kept = robust_mean(col(c))
+                out[c] = (mean - G0 * comp, float(np.hypot(noise[c] / np.sqrt(kept), PAD_DRIFT[c])))
+    return out
+
+
+def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None):
+    """Return (x0, one sigma) of the dynamic states at the window's first sample from its
+    readings up to sample ``k1`` (``t`` and ``channels`` over the window): [h, V, gamma] for
+    the drag model, else [h, V, phi, alpha, omega].
+
+    h and dh/dt come from a quadratic fit to the altitude; V from the speed channel, else from
+    the boost fit (:class:`.boost.BoostFit`, which also gives gamma where there is no pitch
+    channel), else from the climb rate over the sine of the flight path (from the pitch, or
+    from the zero-lift dh²/dt² = a_x sin(gamma) - g); gamma from dh/dt and V.
+    """
+    h = channels["altitude"]
+    sel = slice(0, max(k1, 4))
+    tt, hh = t[sel] - t[0], h[sel]
+    ok = np.isfinite(hh)
+    fit = np.polyfit(tt[ok], hh[ok], 2) if ok.sum() >= 4 else np.array([0.0, 0.0, hh[ok][0] if ok.any() else 0.0])
+    h0, hdot, hddot = fit[2], fit[1], 2 * fit[0]
+
+    def first(name):
+        a = channels.get(name)
+        return float(np.nanmedian(a[:3])) if a is not None and np.isfinite(a[:3]).any() else None
+
+    v0, pitch0, alpha0, rate0 = first("velocity"), first("pitch"), first("alpha"), first("pitch_rate")
+    s = INITIAL_SIGMA
+    sig_h = s["altitude_noises"] * sigma_altitude
+    sig_v = s["velocity"]
+    if v0 is None and boost is not None:
+        v0, sig_v = boost.speed, max(BOOST_SPEED_SIGMA[0] * boost.speed, BOOST_SPEED_SIGMA[1])
+        if pitch0 is None:
+            gamma0 = boost.flight_path
+            if drag_model:
+                return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, s["flight_path_boost"]])
+            return (np.array([h0, v0, gamma0, 0.0, rate0 or 0.0]),
+                    np.array([sig_h, sig_v, s["flight_path"], s["alpha"], s["pitch_rate"]]))
+    if v0 is None:
+        if pitch0 is not None:
+            sin_g = np.sin(pitch0 - (alpha0 or 0.0))
+        else:  # zero-lift: hddot = a_x sin(gamma) - g
+            a0 = float(np.nanmedian(channels["accel_x"][sel]))
+            sin_g = (hddot + G0) / a0 if a0 < -0.5 else 0.9
+        sin_g = float(np.clip(sin_g, MIN_SIN_GAMMA, 1.0))
+        v0 = max(abs(hdot) / sin_g, MIN_START_SPEED)
+        sig_v = max(CLIMB_SPEED_SIGMA[0] * abs(hdot) / sin_g, CLIMB_SPEED_SIGMA[1])
+    gamma0 = float(np.arcsin(np.clip(hdot / v0, -1.0, 1.0)))
+    if drag_model:
+        return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, s["flight_path"]])
+    if alpha0 is not None:
+        a0 = alpha0
+    else:
+        a0 = float(np.clip(pitch0 - gamma0, -INITIAL_ALPHA_LIMIT, INITIAL_ALPHA_LIMIT)) if pitch0 is not None else 0.0
+    phi0 = pitch0 if pitch0 is not None else gamma0 + a0
+    return (np.array([h0, v0, phi0, a0, rate0 if rate0 is not None else 0.0]),
+            np.array([sig_h, sig_v, s["pitch"] if pitch0 is not None else s["pitch_unlogged"], s["alpha"], s["pitch_rate"]]))

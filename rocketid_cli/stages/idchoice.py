@@ -1,0 +1,177 @@
+"""What identify decides from the flight before the filter runs: the window, and the model.
+
+Each decision is a frozen record whose reason is built from its fields.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import events
+from ..core.atmosphere import isa
+from ..core.rules import (BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR,
+                          CORRELATION_Q, MIN_WINDOW, SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN,
+                          TRANSIENT_SEARCH)
+from ..errors import InputError, UsageError
+
+
+@dataclass(frozen=True)
+class Window:
+    start: float  # s
+    end: float  # s
+    reason: str
+    burnout: float | None  # s, the burnout the start was placed after (None with --start)
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """The model and why. ``compare``: auto found alpha and the elevator collinear, so the
+    lumped and the full model are both run and the one that fits a_y is kept (:mod:`.idpasses`)."""
+
+    model: str  # "full", "lumped" or "drag"
+    requested: str  # the --model asked for
+    r: float | None  # the correlation of alpha (or its proxy) and the elevator over the window
+    proxy: str | None  # what stood in for alpha in r
+    missing: tuple = ()  # the channels whose absence chose the drag model
+    passive: bool = False  # no elevator channel
+    compare: bool = False
+
+    @property
+    def collinear_reason(self) -> str:
+        return (f"auto: alpha and the elevator move together over the window (r = {self.r:.2f} between {self.proxy} and "
+                f"delta_e, |r| > {COLLINEAR})")
+
+    @property
+    def reason(self) -> str:
+        if self.requested != "auto":
+            return f"--model {self.requested}"
+        if self.missing:
+            return f"auto: no {' or '.join(self.missing)} channel, so the zero-lift drag model"
+        if self.passive:
+            return "auto: no elevator channel (a passive vehicle), so the full model without its delta_e terms"
+        if self.compare:
+            return self.collinear_reason + ", so the lumped model cl_alpha_star (paper §4.4)"
+        rtext = f"r = {self.r:.2f}" if self.r is not None else "r not measurable"
+        return f"auto: alpha and the elevator are separable ({rtext}, |r| <= {COLLINEAR}), so the full model"
+
+
+def detect_window(flight, start=None, end=None) -> Window:
+    """Return the unpowered segment: from BURNOUT_MARGIN after burnout (past a barometer
+    transient there) to the end of useful data (an ejection shock, the speed falling under
+    SLOW_SPEED, or the log's end); ``start`` and ``end`` (s) override."""
+    t, ax, h = flight.time, flight.channels["accel_x"], flight.channels["altitude"]
+    reasons = []
+    burnout = None
+    if start is None:
+        burnout = flight.meta.get("burnout_time")
+        if burnout is None:
+            burnout = events.detect_burnout(t, ax, events.detect_liftoff(t, ax, h))
+        if burnout is None:
+            raise InputError("no burnout found in the telemetry (no sustained deceleration after a boost); pass --start",
+                             file=flight.path, column="accel_x")
+        start = burnout + BURNOUT_MARGIN
+        reasons.append(f"start {BURNOUT_MARGIN:g} s after burnout at {burnout:.2f} s")
+        # A barometer often reads a transient at burnout (the wake, ejection, airbrakes): the
+        # altitude drops below where it was at burnout, which a climbing rocket cannot do.
+        before = (t >= burnout - BURNOUT_MARGIN) & (t <= burnout)
+        if before.any() and np.isfinite(h[before]).any():
+            h_b = float(np.nanmax(h[before]))
+            low = np.flatnonzero((t > burnout) & (t <= burnout + TRANSIENT_SEARCH) & (h < h_b - TRANSIENT_DROP))
+            if low.size and t[low[-1]] + TRANSIENT_MARGIN > start:
+                start = float(t[low[-1]]) + TRANSIENT_MARGIN
+                reasons.append(f"moved past the barometer's burnout transient (altitude under {h_b:.0f} m until "
+                               f"{t[low[-1]]:.2f} s)")
+    else:
+        reasons.append("start from --start")
+    if end is None:
+        end, why = float(t[-1]), "end of the log"
+        apogee_t = float(t[int(np.nanargmax(h))])
+        # An ejection charge: a shock above CHUTE_LOAD from shortly before the barometric apogee
+        # on (the charge's own pressure pulse can move the barometer's maximum after it).
+        chute = np.flatnonzero((t > max(start + CHUTE_AFTER_START, apogee_t - CHUTE_BEFORE_APOGEE)) & (np.abs(ax) > CHUTE_LOAD))
+        if chute.size and t[chute[0]] < end:
+            end, why = float(t[chute[0]]) - CHUTE_MARGIN, f"a parachute (|a_x| > {CHUTE_LOAD / 9.80665:g} g) at {t[chute[0]]:.2f} s"
+        if flight.has("velocity"):
+            slow = np.flatnonzero((t > start + CHUTE_AFTER_START) & (flight.channels["velocity"] < SLOW_SPEED))
+            if slow.size and t[slow[0]] < end:
+                end, why = float(t[slow[0]]), f"too slow (under {SLOW_SPEED:g} m/s) at {t[slow[0]]:.2f} s"
+        reasons.append(f"end at {why}")
+    else:
+        reasons.append("end from --end")
+    if end - start < MIN_WINDOW:
+        raise UsageError(f"the window {start:.2f} to {end:.2f} s is shorter than {MIN_WINDOW:g} s; check --start and --end")
+    return Window(float(start), float(end), "; ".join(reasons), burnout)
+
+
+def table_priors(vehicle, mach: float) -> dict:
+    """Linearise the vehicle's table at ``mach`` into the model's parameters (central finite
+    differences of TABLE_STEP rad in alpha and the elevator)."""
+    t = vehicle.aero_table
+    a = d = TABLE_STEP
+
+    def c(alpha, de, k):
+        return float(t(np.array([mach]), np.array([alpha]), np.array([de]))[0, k])
+
+    p = {
+        "cd0": c(0, 0, 0),
+        "cd_alpha2": (c(a, 0, 0) + c(-a, 0, 0) - 2 * c(0, 0, 0)) / (2 * a * a),
+        "cl_alpha": (c(a, 0, 1) - c(-a, 0, 1)) / (2 * a),
+        "cl_delta_e": (c(0, d, 1) - c(0, -d, 1)) / (2 * d),
+        "cm_alpha": (c(a, 0, 2) - c(-a, 0, 2)) / (2 * a),
+        "cm_delta_e": (c(0, d, 2) - c(0, -d, 2)) / (2 * d),
+        "cm_q": c(0, 0, 3),
+    }
+    p["cl_alpha_star"] = p["cl_alpha"] - 0.5 * p["cl_delta_e"]  # paper eq. 11 (alpha ~ -2 de)
+    return p
+
+
+def choose_model(flight, window: Window, requested: str, vehicle) -> ModelChoice:
+    """Return the model for the window.
+
+    The collinearity is measured between delta_e and alpha: the alpha channel where there is
+    one, else alpha recovered from the normal accelerometer, alpha = (a_y m / (q S) -
+    cl_delta_e delta_e) / cl_alpha with the table's slopes (or a_y / q without a table), over
+    the samples where q is above CORRELATION_Q of its maximum (below, the recovery is noise).
+    """
+    has = {c: flight.has(c) for c in ("accel_y", "pitch_rate", "elevator", "alpha", "velocity")}
+    if requested in ("full", "lumped"):
+        for ch in ("accel_y", "pitch_rate"):
+            if not has[ch]:
+                raise InputError(f"the {requested} model needs the {ch} channel, which the telemetry lacks; use --model drag",
+                                 file=flight.path, column=ch)
+    k = (flight.time >= window.start) & (flight.time <= window.end)
+    col = lambda c: flight.channels[c][k]  # noqa: E731
+    r = proxy_name = None
+    if has["elevator"] and has["accel_y"]:
+        de = col("elevator")
+        keep = np.ones(de.shape, dtype=bool)
+        if has["alpha"]:
+            proxy, proxy_name = col("alpha"), "alpha"
+        elif has["velocity"]:
+            ay, v, h = col("accel_y"), col("velocity"), col("altitude")
+            q = 0.5 * isa(h + vehicle.site_altitude)[2] * v**2
+            keep = q > CORRELATION_Q * np.nanmax(q)
+            mass = col("mass") if flight.has("mass") else vehicle.mass
+            cl = ay * mass / (q * vehicle.reference_area)
+            if vehicle.aero_table is not None:
+                mach = float(np.nanmedian(v / isa(h + vehicle.site_altitude)[3]))
+                slopes = table_priors(vehicle, mach)
+                proxy, proxy_name = (cl - slopes["cl_delta_e"] * de) / slopes["cl_alpha"], "alpha from a_y and the table's lift slopes"
+            else:
+                proxy, proxy_name = cl, "a_y / q (the lift coefficient)"
+        else:
+            proxy, proxy_name = col("accel_y"), "a_y"
+        ok = np.isfinite(de) & np.isfinite(proxy) & keep
+        if ok.sum() > 10 and np.std(de[ok]) > 0 and np.std(proxy[ok]) > 0:
+            r = float(np.corrcoef(proxy[ok], de[ok])[0, 1])
+    if requested != "auto":
+        return ModelChoice(requested, requested, r, proxy_name)
+    if not has["accel_y"] or not has["pitch_rate"]:
+        return ModelChoice("drag", "auto", r, proxy_name, missing=tuple(c for c in ("accel_y", "pitch_rate") if not has[c]))
+    if not has["elevator"]:
+        return ModelChoice("full", "auto", r, proxy_name, passive=True)
+    if r is not None and abs(r) > COLLINEAR:
+        return ModelChoice("lumped", "auto", r, proxy_name, compare=True)
+    return ModelChoice("full", "auto", r, proxy_name)

@@ -1,0 +1,149 @@
+"""identify's third step: the filter passes the plan asks for.
+
+A first pass decides two states. The normal accelerometer's bias without a pad measurement
+(``FIRST_PASS``): the state settles only once the flight separates alpha from the elevator
+(after a guidance switch, or with doublets), and until then trades against the lift, so its
+final estimate is removed from the readings, as a pad measurement would be. And the altitude's
+delay (the probe): one within DELAY_SIGNIFICANT sigmas of zero is dropped, since the state would
+only trade against the flight path; so is a significant lead, which a barometer cannot have
+(there the state takes up faults or a missing speed channel). The filter then runs again
+without them. Where auto compares the lumped and the full model, both run on the same plan
+and the one whose lift fits the normal accelerometer is kept (:func:`compare`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..core import filter as ukf_filter, idmodels, smoother
+from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT
+from ..errors import WorkFailed
+from .idplan import FIRST_PASS, REMOVED, Bias
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The final pass of one model: its layout, states and process noise, the filter's result,
+    the biases as they ended (a first pass's now REMOVED), the probe of a delay that was not
+    carried, and the smoother's histories (with --smooth)."""
+
+    layout: idmodels.Layout
+    x0: np.ndarray
+    sig0: np.ndarray
+    q: tuple
+    result: ukf_filter.FilterResult
+    biases: dict  # channel -> Bias
+    probed: dict  # channel -> {value, std, source} of a delay dropped after the first pass
+    smoothed: tuple | None  # (states (K, n), one sigma (K, n))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """auto's choice between the lumped and the full model."""
+
+    pick: str
+    accel_y_rms: dict | None  # model -> RMS of its a_y innovations (m/s²) after COMPARE_AFTER s
+    failed: str | None = None  # the model that diverged, and why
+    failure: str = ""
+
+    @property
+    def ratio(self) -> float:
+        return self.accel_y_rms["lumped"] / self.accel_y_rms["full"]
+
+    def reason(self, head: str) -> str:
+        if self.accel_y_rms is None:
+            return f"{head}; the {self.failed} model diverged ({self.failure}), so the {self.pick} model"
+        a = self.accel_y_rms
+        verdict = ("so the lumped model" if self.pick == "lumped" else
+                   f"over {LUMPED_FIT:g}: the flight still separates them, so the full model")
+        return (f"{head}; the lumped model's a_y innovations are {self.ratio:.2f} times the full model's RMS "
+                f"({a['lumped']:.4f} against {a['full']:.4f} m/s²), " + verdict)
+
+
+def run(plan, candidate, progress=None) -> Outcome:
+    """Run one candidate's passes (module docstring); raise WorkFailed if the filter diverges."""
+    layout, x0, sig0, q = candidate.layout, candidate.x0, candidate.sig0, list(candidate.q)
+    Z = plan.Z.copy()
+    smooth = plan.options.smooth
+    biases = dict(plan.biases)
+    y_pass = "accel_y" in layout.biases and biases["accel_y"].treatment == FIRST_PASS
+    delays = layout.delays
+    kept = smooth and not (y_pass or delays)  # the smoother's covariances, kept only by a pass that is final
+    result = _filter(plan, layout, x0, sig0, q, Z, kept, progress)
+    probed = {}
+    if delays:
+        j = layout.index("delay_altitude")
+        tau, sd = float(result.x[-1, j]), float(result.std[-1, j])
+        lead = tau < -DELAY_SIGNIFICANT * sd and (plan.altitude_shift or 0.0) + tau < 0  # after a boost shift the rest may be either sign
+        if abs(tau) <= DELAY_SIGNIFICANT * sd or lead:
+            why = "a lead, not a lag," if lead else f"within {DELAY_SIGNIFICANT:g} sigma of zero,"
+            probed["altitude"] = {"value": tau, "std": sd, "source": f"estimated in a first filter pass; {why} so not carried"}
+            delays = ()
+    drop = [layout.index(n) for n in layout.extras if (n == "bias_accel_y" and y_pass) or (n.startswith("delay_") and not delays)]
+    if drop or smooth and not kept:  # (with nothing to drop, only to keep the covariances for --smooth)
+        states = layout.biases
+        if y_pass:
+            j = layout.index("bias_accel_y")
+            b, sd = float(result.x[-1, j]), float(result.std[-1, j])
+            states = tuple(x for x in states if x != "accel_y")
+            Z[:, plan.channels.index("accel_y")] -= b
+            del biases["accel_y"]  # (re-added last: after the pad-measured ones)
+            biases["accel_y"] = Bias(REMOVED, b, sd, "estimated over the window in a first filter pass (no pad measurement) "
+                                                     "and removed from the readings")
+        layout = replace(layout, biases=states, delays=delays)
+        x0, sig0 = np.delete(x0, drop), np.delete(sig0, drop)
+        q = [v for i, v in enumerate(q) if i not in drop]
+        result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
+    smoothed = None
+    if smooth:
+        smoothed = smoother.smooth(layout, plan.airframe, plan.t, result.x, result.P_history, plan.elevator, plan.mass,
+                                   np.diag(np.square(q)), plan.settings, progress)
+    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed)
+
+
+def compare(plan, progress=None) -> tuple[Outcome, Comparison]:
+    """Run the lumped and the full model (auto, alpha and the elevator collinear) and keep the
+    lumped one unless its lift fits the normal accelerometer worse: its a_y innovations' RMS
+    after COMPARE_AFTER s more than LUMPED_FIT times the full model's. On the paper's collinear
+    segment the two fit a_y alike (ratio 0.98-1.00); where the flight still separates alpha
+    from the elevator the lumped lift, cl_alpha* alpha, leaves the elevator's own part out
+    (ratio 1.07-1.20, and a cl RMS error two to five times the full model's)."""
+    fits, failed = {}, {}
+    for candidate in plan.candidates:
+        model = candidate.layout.model
+        try:
+            fits[model] = run(plan, candidate, progress)
+        except WorkFailed as exc:
+            failed[model] = exc
+    if not fits:
+        raise failed["lumped"]
+    if len(fits) == 1:
+        pick = next(iter(fits))
+        other = "full" if pick == "lumped" else "lumped"
+        return fits[pick], Comparison(pick, None, other, failed[other].detail)
+    j = plan.channels.index("accel_y")
+    late = plan.t >= plan.t[0] + COMPARE_AFTER
+    rms = {m: float(np.sqrt(np.nanmean(o.result.innovations[late, j] ** 2))) for m, o in fits.items()}
+    pick = "lumped" if rms["lumped"] / rms["full"] <= LUMPED_FIT else "full"
+    return fits[pick], Comparison(pick, rms)
+
+
+def _filter(plan, layout, x0, sig0, q, Z, keep_covariance, progress):
+    result = ukf_filter.run(layout, plan.airframe, plan.t, Z, list(plan.channels), plan.elevator, plan.mass, x0,
+                            np.diag(sig0**2), np.diag(np.square(q)), plan.R_diag, plan.settings, progress,
+                            keep_covariance=keep_covariance, manoeuvre=plan.moved)
+    if result.diverged_at is not None:
+        hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
+        if plan.fast_elevator:
+            hint = f"{fast_elevator_text(plan)}; log it faster, or end the window (--end) before the excitation"
+        raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
+                         f"({hint})", file=plan.source)
+    return result
+
+
+def fast_elevator_text(plan) -> str:
+    """Why the elevator's terms are unreliable when it moves faster than the log resolves."""
+    return (f"the elevator reverses within two samples at {100 * plan.reversals:.0f} % of them: it moves faster than "
+            f"this {1 / float(np.median(np.diff(plan.t))):.3g} Hz log resolves, and the filter holds it over each interval")

@@ -1,0 +1,293 @@
+"""identify's second step: the plan, every decision made before the filter runs, as frozen
+records. The plan is the metadata's source; :mod:`.idpasses` runs it and :mod:`.idresult`
+writes it down.
+
+- the window and the model (:mod:`.idchoice`);
+- the measurement noise per channel, from the data unless the tuning file says;
+- the sensor biases: a state where the flight makes one observable, else measured on the pad
+  and removed from the readings, else a state of a first filter pass and then removed;
+- the altitude's delay: a state of a first pass (the probe), after the boost fit's delay has
+  been taken out of the readings where it explains the climb;
+- a prior per parameter: the tuning file, else the vehicle's table at the window's start,
+  else generic;
+- the readings as the filter takes them (early spikes blanked, pad biases removed) and the
+  elevator (:mod:`.idinputs`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from ..core import events, idmodels, inputs
+from ..core.atmosphere import isa
+from ..core.boost import BoostFit, fit_boost
+from ..core.filter import FilterSettings
+from ..core.initial import initial_state, pad_biases
+from ..core.rules import (BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
+                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, MIN_WINDOW_SAMPLES, NOISE_FLOOR, PARAM_WALK,
+                          PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
+from ..core.stats import mad_noise
+from ..errors import UsageError
+from .common import fill_gaps
+from .idchoice import ModelChoice, Window, choose_model, detect_window, table_priors
+from .idinputs import elevator_input
+from .idread import MEASURED, UNITS, Flight
+
+
+class Options(NamedTuple):
+    """identify's command-line settings."""
+
+    model: str = "auto"
+    start: float | None = None
+    end: float | None = None
+    estimate_bias: bool | None = None  # None: where the channels make them observable
+    smooth: bool = False
+
+
+@dataclass(frozen=True)
+class Noise:
+    sigma: float  # one sigma, in unit
+    unit: str
+    source: str  # "estimated" (from the data) or "tuning"
+
+
+@dataclass(frozen=True)
+class Prior:
+    value: float
+    std: float
+    source: str
+
+
+STATE, REMOVED, FIRST_PASS = "state", "removed", "first pass"
+
+
+@dataclass(frozen=True)
+class Bias:
+    """A sensor bias: a filter state (``STATE``; value and std are its prior), measured and
+    removed from the readings (``REMOVED``), or a state of a first pass whose estimate is then
+    removed (``FIRST_PASS``; value and std are its prior)."""
+
+    treatment: str
+    value: float
+    std: float
+    source: str
+
+
+@dataclass(frozen=True)
+class Delay:
+    """A channel's delay, probed as a state in a first pass (prior std DELAY_PRIOR, random walk
+    DELAY_WALK)."""
+
+    prior_std: float = DELAY_PRIOR
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One model for the passes to run, with its first pass's states."""
+
+    layout: idmodels.Layout
+    priors: dict  # parameter -> Prior
+    x0: np.ndarray
+    sig0: np.ndarray
+    q: tuple  # process noise per sqrt(s), per state
+
+
+@dataclass(frozen=True)
+class Plan:
+    source: object  # the telemetry file
+    window: Window
+    choice: ModelChoice
+    channels: tuple  # the measured channels, in Z's column order
+    noise: dict  # channel -> Noise
+    biases: dict  # channel -> Bias
+    delays: dict  # channel -> Delay
+    boost: BoostFit | None
+    altitude_shift: float | None  # s the altitude readings were moved back by (the boost fit's delay)
+    candidates: tuple  # Candidate, one per model to run (two where auto compares)
+    settings: FilterSettings
+    airframe: idmodels.Airframe
+    t: np.ndarray  # (K,) the window's times
+    Z: np.ndarray  # (K, m) the readings as the filter takes them
+    elevator: np.ndarray  # (K,) rad
+    mass: np.ndarray  # (K,) kg
+    moved: np.ndarray | None  # (K,) the elevator was commanded to move
+    elevator_record: dict
+    reversals: float  # fraction of samples at which the elevator reverses (inputs.elevator_reversals)
+    initial_speed_from: str
+    warnings: tuple
+    options: Options
+
+    @property
+    def R_diag(self):
+        return np.array([self.noise[c].sigma ** 2 for c in self.channels])
+
+    @property
+    def fast_elevator(self) -> bool:
+        return self.reversals > FAST_ELEVATOR
+
+
+def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
+    """Decide everything the filter needs from the flight (:class:`.idread.Flight`), the
+    vehicle and the tuning file."""
+    window = detect_window(flight, options.start, options.end)
+    k = (flight.time >= window.start) & (flight.time <= window.end)
+    if k.sum() < MIN_WINDOW_SAMPLES:
+        raise UsageError(f"the window {window.start:.2f} to {window.end:.2f} s holds {int(k.sum())} samples; "
+                         f"expected at least {MIN_WINDOW_SAMPLES}")
+    choice = choose_model(flight, window, options.model, vehicle)
+    drag = choice.model == "drag"
+    win = flight.window(window.start, window.end)
+    t = win.time
+    has_elevator = win.has("elevator")
+    mass = win.channels["mass"] if win.has("mass") else np.full(t.size, vehicle.mass)
+    mass = np.where(np.isfinite(mass), mass, vehicle.mass)
+    channels = tuple(c for c in MEASURED if win.has(c) and (not drag or c in ("accel_x", "altitude", "velocity")))
+    noise = {c: Noise(float(tuning["noise"][c]), UNITS[c], "tuning") if c in tuning.get("noise", {})
+             else Noise(mad_noise(win.channels[c], NOISE_FLOOR[c]), UNITS[c], "estimated") for c in channels}
+    biases = _biases(flight, channels, drag, noise, vehicle, tuning, options.estimate_bias)
+    boost = _boost(flight, window, vehicle)
+    h0_site = float(np.nanmedian(win.channels["altitude"][:3]))
+    readings = dict(win.channels)
+    shift = None
+    if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN \
+            and boost.rms < BOOST_LAG_FIT * boost.rms_no_delay:
+        # A barometer that lags shows the boost late: the boost fit's delay explains the climb
+        # far better than none, so the altitude readings are moved back by it.
+        shift = boost.delay
+        h_all = flight.channels["altitude"]
+        good = np.isfinite(h_all)
+        shifted = np.interp(t + shift, flight.time[good], h_all[good], right=np.nan)
+        shifted[~np.isfinite(win.channels["altitude"])] = np.nan  # a missing reading stays missing
+        readings["altitude"] = shifted
+    # A barometer lags (its port, its filter): the altitude's delay is a state, read as
+    # h - tau dh/dt, where the pitch and lift pin the flight path (not in the drag model, whose
+    # free flight path takes up a lag). Off with the biases (--no-estimate-bias).
+    delays = {"altitude": Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
+    x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
+                                 noise["altitude"].sigma if "altitude" in noise else 1.0, boost)
+    mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
+    table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
+    win = Flight(win.path, t, readings, win.meta)  # the window as the filter reads it (the altitude moved back)
+    settings, smooth_elevator, elevator_lag = _filter_settings(tuning)
+    models = ("lumped", "full") if choice.compare else (choice.model,)
+    params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has_elevator or m == "drag" or not p.endswith("delta_e"))
+              for m in models}
+    priors = {m: {p: _prior(p, tuning, table, mach0) for p in params[m]} for m in models}
+    warnings = []
+    elevator = fill_gaps(t, win.channels["elevator"]) if has_elevator else np.zeros(t.size)
+    reversals = inputs.elevator_reversals(win.channels["elevator"]) if has_elevator else 0.0
+    elevator_record = {"smoothing": "off"}
+    if has_elevator and not drag:
+        cm_de = priors[models[0]].get("cm_delta_e")
+        elevator, elevator_record, w = elevator_input(win, reversals, None if cm_de is None else cm_de.value, vehicle,
+                                                      tuning, smooth_elevator, elevator_lag)
+        warnings += w
+    removed = {c: b.value for c, b in biases.items() if b.treatment == REMOVED}
+    Z = np.column_stack([win.channels[c] - removed.get(c, 0.0) for c in channels])
+    moved = inputs.moved(elevator, elevator_record["noise_sigma"]) if "noise_sigma" in elevator_record else None
+    if reversals <= FAST_ELEVATOR:
+        counts = inputs.early_spikes(Z, t, np.array([noise[c].sigma for c in channels]), settings.gate_after, moved)
+        if counts.any():
+            warnings.append(f"{int(counts.sum())} readings in the first {settings.gate_after:g} s, before the innovation gate "
+                            f"applies, were isolated spikes (over {EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) "
+                            f"and were not used: " + ", ".join(f"{c} {n}" for c, n in zip(channels, counts) if n))
+    states = tuple(c for c, b in biases.items() if b.treatment != REMOVED)
+    candidates = []
+    for m in models:
+        layout = idmodels.Layout(model=m, params=params[m], biases=states, delays=tuple(delays))
+        if options.smooth and t.size * layout.n**2 > SMOOTH_MAX_FLOATS:
+            raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
+                             f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
+        candidates.append(_candidate(layout, priors[m], biases, x_dyn, s_dyn, tuning))
+    speed_from = "velocity channel" if win.has("velocity") else ("boost reconstruction" if boost else "altitude fit")
+    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
+                elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options)
+
+
+def _biases(flight, channels, drag, noise, vehicle, tuning, estimate_bias) -> dict:
+    """The sensor biases: states where the flight makes them observable, accel_x against the
+    altitude (and speed) history and the gyro against the pitch channel. The normal
+    accelerometer's bias is measured on the pad where it can be (a pitch channel or the
+    vehicle's launch elevation gives the attitude there): in flight it trades against the lift
+    slope and alpha, and absorbs model error. Without a pad measurement it is a state of a first
+    pass: the bias does not scale with the dynamic pressure as the lift does. Without a pitch
+    channel the gyro's bias is measured on the pad, else it is a state: the integrated rate must
+    agree with the flight path (from h and V) and alpha (from a_y)."""
+    if estimate_bias is False:
+        return {}
+    wanted = tuple(b for b in ("accel_x", "accel_y", "pitch_rate") if b in channels)
+    sigmas = {c: noise[c].sigma if c in noise else NOISE_FLOOR[c] for c in MEASURED}
+    elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
+    pad = pad_biases(flight.time, flight.channels, flight.meta.get("liftoff_time"), wanted, sigmas, elevation)
+    states = ["accel_x"]
+    if not drag:
+        if "pitch" in channels or "pitch_rate" not in pad:
+            states.append("pitch_rate")
+        if "accel_y" not in pad:
+            states.append("accel_y")
+    out = {}
+    for b in (s for s in states if s in channels):
+        if b in tuning.get("bias", {}):
+            out[b] = Bias(STATE, 0.0, float(tuning["bias"][b]), "tuning")
+        elif b in pad:
+            out[b] = Bias(STATE, *pad[b], "pad, before liftoff")
+        else:
+            out[b] = Bias(FIRST_PASS if b == "accel_y" else STATE, 0.0, BIAS_PRIOR[b], "generic")
+    for c in ("accel_y", "pitch_rate"):
+        if c in channels and c in pad and c not in out:
+            out[c] = Bias(REMOVED, *pad[c], "measured on the pad and removed from the readings")
+    return out
+
+
+def _boost(flight, window, vehicle) -> BoostFit | None:
+    """The boost fit (:func:`.boost.fit_boost`) from liftoff to burnout, carried to the window's start."""
+    liftoff = flight.meta.get("liftoff_time")
+    if liftoff is None:
+        return None
+    burnout = flight.meta.get("burnout_time") or events.detect_burnout(flight.time, flight.channels["accel_x"], liftoff)
+    if burnout is None:
+        return None
+    elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
+    rail = vehicle.launch.rail_length if vehicle.launch_given else None
+    return fit_boost(flight.time, flight.channels["accel_x"], flight.channels["altitude"], liftoff, burnout, window.start,
+                     vehicle.site_altitude, elevation, rail)
+
+
+def _prior(p, tuning, table, mach) -> Prior:
+    """A parameter's prior: the tuning file, else the table at the window's start, else generic."""
+    if p in tuning.get("prior", {}):
+        entry = tuning["prior"][p]
+        base = table[p] if table else GENERIC_PRIORS[p][0]
+        return Prior(float(entry.get("value", base)), float(entry.get("std", max(PRIOR_FRACTION * abs(base), PRIOR_FLOOR[p]))),
+                     "tuning")
+    if table is not None:
+        return Prior(table[p], max(PRIOR_FRACTION * abs(table[p]), PRIOR_FLOOR[p]), f"table at Mach {mach:.2f}")
+    return Prior(*GENERIC_PRIORS[p], "generic")
+
+
+def _candidate(layout, priors, biases, x_dyn, s_dyn, tuning) -> Candidate:
+    """The first pass's initial state, its sigma and the process noise, in layout order."""
+    state_biases = [biases[b] for b in layout.biases]
+    x0 = np.concatenate([x_dyn, [priors[p].value for p in layout.params], [b.value for b in state_biases],
+                         [0.0] * len(layout.delays)])
+    sig0 = np.concatenate([s_dyn, [priors[p].std for p in layout.params], [b.std for b in state_biases],
+                           [DELAY_PRIOR] * len(layout.delays)])
+    process = tuning.get("process", {})
+    walk = float(process.get("parameters", PARAM_WALK))
+    q = [float(process.get(s, STATE_WALK[s])) for s in layout.dynamic]
+    q += [walk * max(abs(priors[p].value), PRIOR_FLOOR[p]) for p in layout.params]
+    q += [BIAS_WALK[b] for b in layout.biases]
+    q += [DELAY_WALK] * len(layout.delays)
+    return Candidate(layout, priors, x0, sig0, tuple(q))
+
+
+def _filter_settings(tuning):
+    """Return (FilterSettings, the elevator estimate on or off, its lag s) from [filter]."""
+    section = dict(tuning.get("filter", {}))
+    smooth = section.pop("elevator_smoothing", True)
+    lag = float(section.pop("elevator_lag", inputs.DEFAULT_LAG))
+    return FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in section.items()}), smooth, lag

@@ -1,0 +1,52 @@
+"""identify's first step: the telemetry read once into a record of arrays."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..tables import read_table
+
+# The channels the filter can measure, and their units in the metadata.
+MEASURED = ("accel_x", "accel_y", "altitude", "velocity", "pitch_rate", "pitch", "alpha")
+UNITS = {"accel_x": "m/s^2", "accel_y": "m/s^2", "altitude": "m", "velocity": "m/s", "pitch_rate": "rad/s", "pitch": "rad",
+         "alpha": "rad"}
+_READ = MEASURED + ("elevator", "mass")
+
+
+@dataclass(frozen=True)
+class Flight:
+    """A telemetry file as arrays: ``time`` (K,) s, and each channel that has at least one
+    finite reading, name -> (K,) in SI units (NaN = missing); ``meta`` is its metadata."""
+
+    path: object
+    time: np.ndarray
+    channels: dict
+    meta: dict
+
+    def has(self, name: str) -> bool:
+        return name in self.channels
+
+    def window(self, start: float, end: float) -> "Flight":
+        """Return the samples with start <= time <= end; a channel with no finite reading there is left out."""
+        k = (self.time >= start) & (self.time <= end)
+        channels = {c: y[k] for c, y in self.channels.items() if np.isfinite(y[k]).any()}
+        return Flight(self.path, self.time[k], channels, self.meta)
+
+
+def read(path) -> Flight:
+    """Read a telemetry file; refuse one without altitude or axial acceleration readings."""
+    frame, meta = read_table(path, "telemetry")
+    channels = {}
+    for name in _READ:
+        if name in frame.columns:
+            y = frame[name].to_numpy(dtype=float)
+            if np.isfinite(y).any():
+                channels[name] = y
+    for name in ("altitude", "accel_x"):  # required by the schema, and the filter cannot start without readings
+        if name not in channels:
+            raise InputError("no readings (every value is missing); identify needs the altitude and the axial acceleration",
+                             file=path, column=name)
+    return Flight(path, frame["time"].to_numpy(dtype=float), channels, meta)

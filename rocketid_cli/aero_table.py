@@ -1,4 +1,4 @@
-"""The predicted coefficient table (CONTRACT.md, "Vehicle file"): a CSV on a mach x alpha x elevator grid.
+"""The predicted coefficient table (docs/contract.md, "Vehicle file"): a CSV on a mach x alpha x elevator grid.
 
 Grid columns: ``mach`` (required) and optionally ``alpha`` and ``elevator`` (rad); a
 missing grid column means no dependence. Value columns: any of ``cd``, ``cl``, ``cm``,

@@ -1,4 +1,4 @@
-"""Column maps (CONTRACT.md, "Column map for ingest"): which log columns make each canonical column.
+"""Column maps (docs/contract.md, "Column map for ingest"): which log columns make each canonical column.
 
 A map is TOML with one ``[columns.<canonical>]`` table per canonical telemetry column:
 

@@ -1,13 +1,13 @@
 """The vehicle file (TOML): the contract's keys plus the sections only ``simulate`` needs.
 
-Contract keys (CONTRACT.md): ``name``, ``mass`` (kg, unpowered), ``reference_area`` (m²),
+Contract keys (docs/contract.md): ``name``, ``mass`` (kg, unpowered), ``reference_area`` (m²),
 ``reference_length`` (m), ``inertia`` (kg m², I_z), ``site_altitude`` (m above sea level),
 ``aero_table`` (CSV path relative to the vehicle file).
 
 Simulation sections, all optional except ``[motor]`` for ``simulate``: ``[motor]``,
 ``[launch]``, ``[controller]``, ``[servo]``, ``[excitation]``, ``[sensors]`` (with one
 sub-table per channel) and ``[truth]``. Keys ending in ``_deg`` (or ``_deg_s``) are in
-degrees (per second); every other number is SI. The README lists every key.
+degrees (per second); every other number is SI. docs/contract.md lists every key.
 
 The file is parsed into frozen dataclasses; every number is checked and an unknown key
 is refused by name.

@@ -34,7 +34,7 @@ CASES = {
                        "about": "The real rocket differs from its prediction: truth cd x 1.08, cl x 0.92 against aero.csv; 20 Hz, doublets."},
 }
 
-MAP = """# Column map for the RocketLogger CSV export (see the README, "Writing a column map").
+MAP = """# Column map for the RocketLogger CSV export (see the README, "Your own log", and docs/contract.md).
 [columns.time]
 name = "Time (ms)"
 unit = "ms"

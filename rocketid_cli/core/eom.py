@@ -1,4 +1,4 @@
-"""The longitudinal equations of motion (paper eqs. 1-3, as corrected in CONTRACT.md).
+"""The longitudinal equations of motion (paper eqs. 1-3, as corrected in docs/contract.md).
 
 State ``x`` has shape ``(..., 5)`` with columns, in SI units,
 

@@ -1,6 +1,6 @@
 """Trajectory reconstruction: integrate the contract's equations with given aerodynamics.
 
-Two modes (CONTRACT.md, issue "reconstruct"):
+Two modes (docs/method.md, "reconstruct"):
 
 - ``attitude``: the pitch phi(t) is an input (from the log); only the translational states
   ``[h, V, gamma]`` are integrated, with alpha = phi(t) - gamma:

@@ -137,7 +137,7 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         fmt = recognise(log)
         if fmt is None:
             raise InputError("no column map given and the log's format is not one rocketid recognises (AltOS CSV); "
-                             "pass --map MAP.toml (see the README's 'Writing a column map')", file=log.source)
+                             "pass --map MAP.toml (see docs/contract.md, 'Column maps in full')", file=log.source)
         cmap, fallbacks = fmt.column_maps(log.header)
     if progress:
         progress(0.3, "converting")

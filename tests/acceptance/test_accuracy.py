@@ -98,7 +98,7 @@ def test_every_parameter_is_within_six_percent_of_the_least_squares_reference(fl
 @pytest.mark.parametrize("name", list(FLIGHTS))
 def test_cd_alpha2_is_as_near_the_reference_as_its_sigma_says(flights, name):
     # The 6 % is not met for cd_alpha2: alpha² adds under 1 % to cd on these flights,
-    # and the filter's own final sigma is 13-50 % (README, "Accuracy"). What is held instead:
+    # and the filter's own final sigma is 13-50 % (docs/accuracy.md). What is held instead:
     # the estimate is within two of its sigmas of the reference, so the sigma can be believed.
     telemetry, result = flights[name]
     ref = _reference(telemetry, result)["cd_alpha2"]

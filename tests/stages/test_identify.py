@@ -51,7 +51,7 @@ def test_outputs_follow_the_contract(flight, tmp_path):
     names = meta["correlation"]["names"]
     corr = np.array(meta["correlation"]["matrix"])
     assert corr.shape == (len(names), len(names)) and np.allclose(np.diag(corr), 1.0)
-    # measured: 25.60 s (the README's example)
+    # measured: 25.60 s (the example in README.md)
     assert meta["converged_at"] is not None and w["start"] < meta["converged_at"] < w["end"], meta["converged_at"]
     assert meta["biases"]["accel_y"]["source"].startswith("measured on the pad")
     assert meta["tuning"]["priors"]["cl_alpha"]["source"].startswith("table at Mach")

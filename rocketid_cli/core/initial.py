@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from .atmosphere import G0
-from .rules import (BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, INITIAL_ALPHA_LIMIT, INITIAL_SIGMA, MIN_SIN_GAMMA,
-                    MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL)
+from .rules import (BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
+                    INITIAL_SIGMA, MIN_SIN_GAMMA, MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL)
 from .stats import robust_mean
 
 
@@ -70,7 +70,8 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
 
     def first(name):
         a = channels.get(name)
-        return float(np.nanmedian(a[:3])) if a is not None and np.isfinite(a[:3]).any() else None
+        k = INITIAL_SAMPLES
+        return float(np.nanmedian(a[:k])) if a is not None and np.isfinite(a[:k]).any() else None
 
     v0, pitch0, alpha0, rate0 = first("velocity"), first("pitch"), first("alpha"), first("pitch_rate")
     s = INITIAL_SIGMA
@@ -89,7 +90,7 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
             sin_g = np.sin(pitch0 - (alpha0 or 0.0))
         else:  # zero-lift: hddot = a_x sin(gamma) - g
             a0 = float(np.nanmedian(channels["accel_x"][sel]))
-            sin_g = (hddot + G0) / a0 if a0 < -0.5 else 0.9
+            sin_g = (hddot + G0) / a0 if a0 < DECELERATING else COAST_SIN_GAMMA
         sin_g = float(np.clip(sin_g, MIN_SIN_GAMMA, 1.0))
         v0 = max(abs(hdot) / sin_g, MIN_START_SPEED)
         sig_v = max(CLIMB_SPEED_SIGMA[0] * abs(hdot) / sin_g, CLIMB_SPEED_SIGMA[1])

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rules import EARLY_SPIKE_SIGMAS, MOVED_SIGMAS, SPIKE_SIGMAS
+from .rules import EARLY_SPIKE_SIGMAS, MANOEUVRE_REACH, MOVED_SIGMAS, SPIKE_SIGMAS
 from .stats import mad_noise
 from .jit import kernel
 
@@ -165,7 +165,7 @@ def early_spikes(Z, t, sigmas, gate_after: float, moved=None):
     is kept."""
     early = t < t[0] + gate_after
     if moved is not None and moved.any():
-        near = np.convolve(moved.astype(float), np.ones(5), mode="same") > 0
+        near = np.convolve(moved.astype(float), np.ones(2 * MANOEUVRE_REACH + 1), mode="same") > 0
         early = early & ~near
     counts = np.zeros(Z.shape[1], dtype=int)
     for j in range(Z.shape[1]):

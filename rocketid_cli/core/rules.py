@@ -18,6 +18,7 @@ ROBUST_SIGMAS = 5.0  # a robust mean keeps the readings within this many robust 
 SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
 EARLY_SPIKE_SIGMAS = 10.0  # before the gate applies, only readings this far off are blanked (the state is still settling)
 MOVED_SIGMAS = 5.0  # the elevator "moved" (a command) when one sample's change exceeds this many noise sigmas
+MANOEUVRE_REACH = 2  # samples either side of a commanded move in which a peak is the vehicle's answer, not a spike
 FAST_ELEVATOR = 0.10  # fraction of samples at which the elevator reverses: faster than the log resolves
 
 # --- the window -------------------------------------------------------------------------------
@@ -77,6 +78,9 @@ BOOST_SPEED_SIGMA = (0.05, 5.0)  # the boost fit's speed: this fraction of it, a
 CLIMB_SPEED_SIGMA = (0.1, 10.0)  # the speed from the climb rate: this fraction of it, at least this many m/s
 MIN_START_SPEED = 20.0  # m/s: the least speed the climb rate may give at the window's start
 MIN_SIN_GAMMA = 0.15  # the least sine of the flight path the climb rate is divided by
+DECELERATING = -0.5  # m/s²: an axial reading under this is a coast's drag, from which the flight path follows
+COAST_SIN_GAMMA = 0.9  # the sine of the flight path assumed where neither pitch nor drag gives it
+INITIAL_SAMPLES = 3  # readings whose median starts a logged state
 INITIAL_ALPHA_LIMIT = 0.1  # rad: |alpha| from pitch minus flight path is clipped here
 
 # --- the boost fit and the barometer's delay --------------------------------------------------
@@ -96,4 +100,5 @@ CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as ident
 CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
 CONVERGED_HOLD = 2.0  # over this many seconds
 POORLY_IDENTIFIED = 0.20  # relative sigma above which a parameter is warned of as poorly identified
+HIGH_CORRELATION = 0.9  # |r| of two estimates above which the metadata lists the pair
 SMOOTH_MAX_FLOATS = 50_000_000  # the smoother keeps K n² floats (400 MB); longer logs are refused

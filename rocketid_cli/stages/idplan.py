@@ -27,7 +27,7 @@ from ..core.boost import BoostFit, fit_boost
 from ..core.filter import FilterSettings
 from ..core.initial import initial_state, pad_biases
 from ..core.rules import (BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
-                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, MIN_WINDOW_SAMPLES, NOISE_FLOOR, PARAM_WALK,
+                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, PARAM_WALK,
                           PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
 from ..core.stats import mad_noise
 from ..errors import UsageError
@@ -78,10 +78,11 @@ class Bias:
 
 @dataclass(frozen=True)
 class Delay:
-    """A channel's delay, probed as a state in a first pass (prior std DELAY_PRIOR, random walk
-    DELAY_WALK)."""
+    """A channel's delay, probed as a state of a first pass: its prior's one sigma (s, about
+    zero) and its random walk (s per sqrt(s))."""
 
     prior_std: float = DELAY_PRIOR
+    walk: float = DELAY_WALK
 
 
 @dataclass(frozen=True)
@@ -149,7 +150,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
              else Noise(mad_noise(win.channels[c], NOISE_FLOOR[c]), UNITS[c], "estimated") for c in channels}
     biases = _biases(flight, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     boost = _boost(flight, window, vehicle)
-    h0_site = float(np.nanmedian(win.channels["altitude"][:3]))
+    h0_site = float(np.nanmedian(win.channels["altitude"][:INITIAL_SAMPLES]))
     readings = dict(win.channels)
     shift = None
     if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN \
@@ -201,7 +202,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         if options.smooth and t.size * layout.n**2 > SMOOTH_MAX_FLOATS:
             raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
                              f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
-        candidates.append(_candidate(layout, priors[m], biases, x_dyn, s_dyn, tuning))
+        candidates.append(_candidate(layout, priors[m], biases, delays, x_dyn, s_dyn, tuning))
     speed_from = "velocity channel" if win.has("velocity") else ("boost reconstruction" if boost else "altitude fit")
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
@@ -269,19 +270,19 @@ def _prior(p, tuning, table, mach) -> Prior:
     return Prior(*GENERIC_PRIORS[p], "generic")
 
 
-def _candidate(layout, priors, biases, x_dyn, s_dyn, tuning) -> Candidate:
+def _candidate(layout, priors, biases, delays, x_dyn, s_dyn, tuning) -> Candidate:
     """The first pass's initial state, its sigma and the process noise, in layout order."""
     state_biases = [biases[b] for b in layout.biases]
     x0 = np.concatenate([x_dyn, [priors[p].value for p in layout.params], [b.value for b in state_biases],
                          [0.0] * len(layout.delays)])
     sig0 = np.concatenate([s_dyn, [priors[p].std for p in layout.params], [b.std for b in state_biases],
-                           [DELAY_PRIOR] * len(layout.delays)])
+                           [delays[d].prior_std for d in layout.delays]])
     process = tuning.get("process", {})
     walk = float(process.get("parameters", PARAM_WALK))
     q = [float(process.get(s, STATE_WALK[s])) for s in layout.dynamic]
     q += [walk * max(abs(priors[p].value), PRIOR_FLOOR[p]) for p in layout.params]
     q += [BIAS_WALK[b] for b in layout.biases]
-    q += [DELAY_WALK] * len(layout.delays)
+    q += [delays[d].walk for d in layout.delays]
     return Candidate(layout, priors, x0, sig0, tuple(q))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
-from ..core.rules import CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, LUMPED_FIT, POORLY_IDENTIFIED
+from ..core.rules import CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
 from .idpasses import fast_elevator_text
 from .idplan import REMOVED
 
@@ -178,7 +178,7 @@ def summary(layout, result, t):
         params[n] = {"value": v, "std": s, "rel_std_pct": 100.0 * s / abs(v) if v != 0 else float("inf")}
     sub = corr[np.ix_(idx, idx)]
     pairs = [{"a": est[i], "b": est[j], "r": float(sub[i, j])} for i in range(len(est)) for j in range(i + 1, len(est))
-             if abs(sub[i, j]) > 0.9]
+             if abs(sub[i, j]) > HIGH_CORRELATION]
     # converged_at: the first time from which every well-identified force parameter (cl_*, cd*)
     # keeps its relative sigma under 5 % to the end of the window, and moves by less than 5 %
     # over the next 2 s (steady, while still free to follow a slow Mach dependence).

@@ -208,3 +208,22 @@ def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
 def _article(word: str) -> str:
     """Return the indefinite article for ``word``: "an identification", "a telemetry"."""
     return "an" if word[:1].lower() in "aeiou" else "a"
+
+
+def refuse_overwrite(outputs, inputs) -> None:
+    """Raise UsageError if any of ``outputs`` is the same file as any of ``inputs`` (the same
+    path once resolved, or the same file by another name): no command overwrites its input.
+    None entries are skipped."""
+    from .errors import UsageError
+
+    for out in outputs:
+        if out is None:
+            continue
+        o = Path(out)
+        for source in inputs:
+            if source is None:
+                continue
+            i = Path(source)
+            if o.resolve() == i.resolve() or (o.exists() and i.exists() and os.path.samefile(o, i)):
+                raise UsageError(f"this output is also an input ({i}), which would be overwritten; choose another output path",
+                                 file=o)

@@ -37,7 +37,7 @@ import numpy as np
 from .. import __version__
 from ..core import aero
 from ..errors import InputError, RocketidError, UsageError, read_text
-from ..tables import atomic_write
+from ..tables import atomic_write, refuse_overwrite
 from ..vehicle import SENSOR_CHANNELS, ChannelSpec, Vehicle, default_vehicle, load_vehicle
 
 SCHEMA = "campaign-result/1"
@@ -395,6 +395,8 @@ def run(spec_path, out_dir, scheduler=None, workers=None, artefacts=False, progr
     """Run the campaign's missing cases into ``out_dir``; return counts and the summary's paths."""
     campaign = load_campaign(spec_path)
     out_dir = Path(out_dir)
+    refuse_overwrite([out_dir, out_dir / "campaign.json", out_dir / "summary.html", out_dir / "summary.md"],
+                     [spec_path, campaign.vehicle.source])
     cases = campaign.cases()
     claimed = _check_out_dir(out_dir, campaign)
     for stale in (out_dir / "results").glob(".case-*.tmp"):  # a row being written when a run was killed

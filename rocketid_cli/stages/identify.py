@@ -10,7 +10,7 @@ the passes' outcome (:mod:`.idresult`).
 from __future__ import annotations
 
 from ..errors import UsageError
-from ..tables import input_record, write_table
+from ..tables import input_record, refuse_overwrite, write_table
 from . import idpasses, idplan, idread, idresult
 from .common import resolve_vehicle
 from .idresult import IdentifyResult
@@ -41,6 +41,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,
         progress=None, smooth=False) -> IdentifyResult:
     """Identify and write the identification table to ``output`` (atomically)."""
+    refuse_overwrite([output], [telemetry_path, vehicle_path, tuning_path])
     result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path, progress, smooth)
     inputs = [input_record(telemetry_path)] + vehicle_inputs + ([input_record(tuning_path)] if tuning_path else [])
     write_table(output, result.columns, "identification", "identify", result.settings, inputs, result.metadata)

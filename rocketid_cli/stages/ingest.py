@@ -20,7 +20,7 @@ from ..core.resample import resample
 from ..errors import InputError, UsageError
 from ..readers import read_log, recognise
 from ..readers.rawlog import RawLog
-from ..tables import input_record, write_table
+from ..tables import input_record, refuse_overwrite, write_table
 
 REQUIRED = ("time", "altitude", "accel_x")
 # Physical ranges (SI): a value outside is reported and treated as missing.
@@ -232,6 +232,7 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
 
 def run(log_path, output, map_path=None, vehicle=None, vehicle_path=None, rate_hz=None, progress=None) -> IngestResult:
     """Ingest ``log_path`` and write the telemetry table to ``output`` (atomically)."""
+    refuse_overwrite([output], [log_path, map_path, vehicle_path])
     result = ingest(log_path, map_path, vehicle, rate_hz, progress)
     inputs = [input_record(log_path)]
     if map_path is not None:

@@ -17,7 +17,7 @@ import numpy as np
 from ..core import aero, idmodels
 from ..core.reconstruct import integrate, peak
 from ..errors import InputError, UsageError
-from ..tables import input_record, read_table, write_table
+from ..tables import input_record, read_table, refuse_overwrite, write_table
 from .common import fill_gaps, present, resolve_vehicle
 
 QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
@@ -220,6 +220,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
 
 def run(telemetry_path, id_path, output, vehicle_path=None, switch=None, params="final", mode="attitude") -> ReconstructResult:
     """Reconstruct and write the reconstruction table to ``output`` (atomically)."""
+    refuse_overwrite([output], [telemetry_path, id_path, vehicle_path])
     result, vehicle_inputs = reconstruct(telemetry_path, id_path, vehicle_path, switch, params, mode)
     inputs = [input_record(telemetry_path), input_record(id_path)] + vehicle_inputs
     settings = {"switch": switch, "params": params, "mode": mode, "vehicle": None if vehicle_path is None else str(vehicle_path)}

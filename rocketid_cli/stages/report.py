@@ -17,7 +17,7 @@ from scipy import stats
 from ..core import aero
 from ..core.eom import MIN_SPEED
 from ..errors import UsageError, WorkFailed
-from ..tables import atomic_write, read_table
+from ..tables import atomic_write, read_table, refuse_overwrite
 from ..vehicle import vehicle_from_metadata
 from .common import fill_gaps, present, truth_reference
 
@@ -219,6 +219,8 @@ def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=()
     outputs = [outputs] if isinstance(outputs, (str, Path)) else list(outputs)
     for output in outputs:
         _kind(output)
+    written = outputs + [json_path] + [Path(o).parent / f"{Path(o).stem}_files" for o in outputs if _kind(o) == ".md"]
+    refuse_overwrite(written, [telemetry_path, id_path, recon_path])
     summary = summarise(telemetry_path, id_path, recon_path)
     failed = check(summary.metrics, fail_on)
     for output in outputs:

@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError, RocketidError
-from ..tables import atomic_write, read_metadata
+from ..tables import atomic_write, read_metadata, refuse_overwrite
 
 SAMPLE = "excited-50hz"
 STEPS = ("ingest", "identify", "reconstruct", "report")
@@ -64,9 +64,11 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     from . import identify, ingest, reconstruct, report
 
     log, out = Path(log), Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     map_path, vehicle_path = _beside(log, "map.toml", map_path), _beside(log, "vehicle.toml", vehicle_path)
     tel, ident, recon = out / "telemetry.parquet", out / "identification.parquet", out / "reconstruction.parquet"
+    written = [tel, ident, recon, out / "report.html", out / "report.md", out / "report_files", out / "metrics.json"]
+    refuse_overwrite(written[1:] if _is_telemetry(log) else written, [log, map_path, vehicle_path])
+    out.mkdir(parents=True, exist_ok=True)
     step = lambda i, name: progress(i / len(STEPS), name) if progress else None  # noqa: E731
     step(0, "ingest")
     is_telemetry = _is_telemetry(log)

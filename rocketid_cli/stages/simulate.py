@@ -14,7 +14,7 @@ import numpy as np
 from ..core import flight, sensors
 from ..core.interp import grid_data
 from ..errors import UsageError, VehicleError
-from ..tables import write_table
+from ..tables import refuse_overwrite, write_table
 from ..vehicle import SENSOR_CHANNELS, TRUTH_KEYS, Vehicle
 
 MAX_STEP = 0.005  # s, the largest internal RK4 step (the short-period mode needs it)
@@ -193,6 +193,7 @@ def flight_summary(setup: flight.FlightSetup, traj: flight.Trajectory, d: dict) 
 def run(output, vehicle: Vehicle, vehicle_inputs: list, seed: int = 0, rate_hz: float | None = None,
         truth_scale: str | None = None, excitation: bool | None = None, progress=None) -> SimulationResult:
     """Simulate and write the telemetry table to ``output`` (atomically)."""
+    refuse_overwrite([output], [r["path"] for r in vehicle_inputs])
     scale = parse_truth_scale(truth_scale)
     result = simulate(vehicle, seed=seed, rate_hz=rate_hz, truth_scale=scale, excitation=excitation, progress=progress)
     settings = {"seed": seed, "rate_hz": result.metadata["sensors"]["rate_hz"], "truth_scale": scale, "excitation": excitation,

@@ -108,3 +108,40 @@ def test_identify_help_lists_every_tuning_section():
     for section in TUNING_SECTIONS:
         name = "[prior.<name>]" if section == "prior" else f"[{section}]"
         assert name in out.stdout, f"identify --help does not name the tuning section {name}:\n{out.stdout}"
+
+
+def test_no_command_overwrites_its_input(tmp_path):
+    # Each command refuses, with exit 2 and one line, an output that is one of its inputs, and
+    # leaves the input as it was.
+    log = tmp_path / "log.csv"
+    log.write_text('"Time (s)","Alt (m)","Acc (m/s2)"\n' + "".join(f"{0.1 * i:.1f},{i},{9.8}\n" for i in range(50)))
+    (tmp_path / "map.toml").write_text('[columns.time]\nname = "Time (s)"\nunit = "s"\n[columns.altitude]\nname = "Alt (m)"\n'
+                                       'unit = "m"\n[columns.accel_x]\nname = "Acc (m/s2)"\nunit = "m/s^2"\n')
+    tel = tmp_path / "f.parquet"
+    assert run("simulate", "-o", tel, "-q").returncode == 0
+    assert run("identify", tel, "-o", tmp_path / "id.parquet", "-q").returncode == 0
+    assert run("reconstruct", tel, tmp_path / "id.parquet", "-o", tmp_path / "r.parquet", "-q").returncode == 0
+    cases = [
+        ("ingest", log, "--map", tmp_path / "map.toml", "-o", log),
+        ("ingest", log, "--map", tmp_path / "map.toml", "-o", tmp_path / "map.toml"),
+        ("identify", tel, "-o", tel),
+        ("identify", tel, "-o", tmp_path / "sub" / ".." / "f.parquet"),  # the same file by another path
+        ("reconstruct", tel, tmp_path / "id.parquet", "-o", tmp_path / "id.parquet"),
+        ("report", tel, tmp_path / "id.parquet", tmp_path / "r.parquet", "-o", tmp_path / "x.html", "--json", tel),
+        ("run", tel, "--out-dir", tmp_path, "--vehicle", tmp_path / "metrics.json"),
+        ("simulate", "--vehicle", tmp_path / "v.toml", "-o", tmp_path / "v.toml"),
+    ]
+    data = Path(__file__).resolve().parents[2] / "rocketid_cli" / "data"
+    (tmp_path / "v.toml").write_text((data / "default_vehicle.toml").read_text())
+    (tmp_path / "default_aero.csv").write_text((data / "default_aero.csv").read_text())
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "metrics.json").write_text("{}")
+    before = {p: p.read_bytes() for p in (log, tmp_path / "map.toml", tel, tmp_path / "id.parquet", tmp_path / "metrics.json",
+                                           tmp_path / "v.toml")}
+    for args in cases:
+        out = run(*args)
+        assert out.returncode == 2, (args, out.stdout, out.stderr)
+        assert "this output is also an input" in out.stderr and len(out.stderr.strip().splitlines()) == 1, out.stderr
+        assert not (tmp_path / "x.html").exists()
+    for p, data in before.items():
+        assert p.read_bytes() == data, f"{p} was changed"

@@ -137,7 +137,10 @@ def ingest(
         t = result.columns["time"]
         ok = [n for n, r in result.channels.items() if r["status"] != "dropped"]
         dropped = [n for n, r in result.channels.items() if r["status"] == "dropped"]
-        events = ", ".join(f"{k} {m[k + '_time']:.2f} s" for k in ("liftoff", "burnout", "apogee") if m[k + "_time"] is not None)
+        events = [f"{k} {m[k + '_time']:.2f} s" for k in ("liftoff", "burnout") if m[k + "_time"] is not None]
+        if m["apogee_time"] is not None:  # the height too, so that a feet-for-metres slip shows at once
+            events.append(f"apogee {m['apogee']:.0f} m at {m['apogee_time']:.2f} s")
+        events = ", ".join(events)
         _say(quiet, f"wrote {output}: {m['rows_written']} rows, {t[0]:.2f} to {t[-1]:.2f} s ({m['source_format']}); "
                     f"channels {', '.join(ok)}" + (f"; dropped {', '.join(dropped)}" if dropped else "")
                     + (f"; {events}" if events else "") + f"; {len(m['gaps'])} gaps")

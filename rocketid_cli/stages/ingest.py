@@ -94,7 +94,7 @@ def _pressure_altitude(p, t, accel_x):
 
 def _range_check(name, y, log, spec, lines, warnings, report):
     lo, hi = RANGES[name]
-    out = np.isfinite(y) & ((y < lo) | (y > hi))
+    out = ~np.isnan(y) & ~((y >= lo) & (y <= hi))  # ±inf too
     if out.any():
         k = int(np.flatnonzero(out)[0])
         warnings.append(f"{log.source}: column {spec.describe()} ({name}): {int(out.sum())} values outside the physical range "

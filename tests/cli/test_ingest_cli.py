@@ -61,3 +61,26 @@ def test_ingest_prints_a_summary(tmp_path):
     r = subprocess.run([*CMD, "log.csv", "--map", "map.toml", "-o", "t.parquet", "--rate", "50"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("wrote t.parquet: 25 rows, 0.00 to 0.48 s (CSV); channels altitude, accel_x")
+
+
+def test_infinite_readings_are_missing_and_the_summary_gives_the_apogee_height(tmp_path):
+    # inf in an altitude cell and -inf in the accelerometer are out of any physical range:
+    # reported, treated as missing, and never written into the telemetry.
+    rows = [f"{0.02 * i:.2f},{(0 if i < 100 else min((i - 100) * 2.0, 500)):.1f},"
+            f"{(1.0 if i < 100 else (5.0 if i < 200 else -0.3 - 0.001 * (i % 7)))}" for i in range(600)]
+    rows[150] = rows[150].split(",")[0] + ",inf," + rows[150].split(",")[2]
+    rows[160] = ",".join(rows[160].split(",")[:2]) + ",-inf"
+    (tmp_path / "log.csv").write_text("t,alt,ax\n" + "\n".join(rows) + "\n")
+    (tmp_path / "map.toml").write_text('[columns.time]\nname = "t"\nunit = "s"\n[columns.altitude]\nname = "alt"\nunit = "m"\n'
+                                       '[columns.accel_x]\nname = "ax"\nunit = "g"\n')
+    r = subprocess.run([*CMD, "log.csv", "--map", "map.toml", "-o", "t.parquet"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "column 'alt' (altitude): 1 values outside the physical range" in r.stderr and "(first at row 152)" in r.stderr
+    assert "column 'ax' (accel_x): 1 values outside the physical range" in r.stderr
+    assert "apogee 500 m at 7.00 s" in r.stdout
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(tmp_path / "t.parquet")
+    for name in ("altitude", "accel_x"):
+        values = table[name].to_numpy()
+        assert not __import__("numpy").isinf(values).any(), f"{name} holds an infinite value"

@@ -227,3 +227,18 @@ def refuse_overwrite(outputs, inputs) -> None:
             if o.resolve() == i.resolve() or (o.exists() and i.exists() and os.path.samefile(o, i)):
                 raise UsageError(f"this output is also an input ({i}), which would be overwritten; choose another output path",
                                  file=o)
+
+
+def check_made_from(path, meta: dict, sources: list) -> None:
+    """Raise InputError unless the table at ``path`` (its metadata ``meta``) was made from each
+    of ``sources`` (files): its recorded inputs must include a file with each one's SHA-256.
+    A table that records no inputs is not checked."""
+    recorded = meta.get("inputs") or []
+    if not recorded:
+        return
+    digests = {r.get("sha256") for r in recorded if isinstance(r, dict)}
+    for source in sources:
+        if sha256_file(source) not in digests:
+            names = ", ".join(str(r.get("path")) for r in recorded if isinstance(r, dict))
+            raise InputError(f"was not made from {source} (it records its inputs as {names}, and none has that file's "
+                             "SHA-256); give the tables of one flight", file=path)

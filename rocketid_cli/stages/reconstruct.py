@@ -17,7 +17,7 @@ import numpy as np
 from ..core import aero, idmodels
 from ..core.reconstruct import integrate, peak
 from ..errors import InputError, UsageError
-from ..tables import input_record, read_table, refuse_overwrite, write_table
+from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
 from .common import fill_gaps, present, resolve_vehicle
 
 QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
@@ -92,6 +92,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
         raise UsageError(f"--mode: expected attitude or full, got {mode!r}")
     tel, tmeta = read_table(telemetry_path, "telemetry")
     ident, imeta = read_table(id_path, "identification")
+    check_made_from(id_path, imeta, [telemetry_path])
     meta_for_vehicle = tmeta if tmeta.get("vehicle") else imeta
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, meta_for_vehicle, telemetry_path)
     warnings: list = []

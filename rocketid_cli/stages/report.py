@@ -17,7 +17,7 @@ from scipy import stats
 from ..core import aero
 from ..core.eom import MIN_SPEED
 from ..errors import UsageError, WorkFailed
-from ..tables import atomic_write, read_table, refuse_overwrite
+from ..tables import atomic_write, check_made_from, read_table, refuse_overwrite
 from ..vehicle import vehicle_from_metadata
 from .common import fill_gaps, present, truth_reference
 
@@ -54,6 +54,8 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
     tel, tmeta = read_table(telemetry_path, "telemetry")
     ident, imeta = read_table(id_path, "identification")
     rec, rmeta = read_table(recon_path, "reconstruction")
+    check_made_from(id_path, imeta, [telemetry_path])
+    check_made_from(recon_path, rmeta, [telemetry_path, id_path])
     record = tmeta.get("vehicle") or imeta.get("vehicle")
     vehicle = vehicle_from_metadata(record, str(telemetry_path)) if record else None
     t = tel["time"].to_numpy(dtype=float)

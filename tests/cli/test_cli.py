@@ -145,3 +145,17 @@ def test_no_command_overwrites_its_input(tmp_path):
         assert not (tmp_path / "x.html").exists()
     for p, data in before.items():
         assert p.read_bytes() == data, f"{p} was changed"
+
+
+def test_reconstruct_and_report_refuse_tables_of_different_flights(tmp_path):
+    a, b = tmp_path / "a.parquet", tmp_path / "b.parquet"
+    for seed, tel in ((1, a), (2, b)):
+        assert run("simulate", "--seed", seed, "-o", tel, "-q").returncode == 0
+    assert run("identify", a, "-o", tmp_path / "ida.parquet", "-q").returncode == 0
+    assert run("reconstruct", a, tmp_path / "ida.parquet", "-o", tmp_path / "ra.parquet", "-q").returncode == 0
+    out = run("reconstruct", b, tmp_path / "ida.parquet", "-o", tmp_path / "rb.parquet")
+    assert out.returncode == 2 and not (tmp_path / "rb.parquet").exists()
+    assert out.stderr.strip() == (f"rocketid: {tmp_path / 'ida.parquet'}: was not made from {b} (it records its inputs as {a}, "
+                                  "and none has that file's SHA-256); give the tables of one flight")
+    out = run("report", b, tmp_path / "ida.parquet", tmp_path / "ra.parquet", "-o", tmp_path / "x.html")
+    assert out.returncode == 2 and "was not made from" in out.stderr and not (tmp_path / "x.html").exists()

@@ -91,19 +91,25 @@ def unit_factor(unit: str, canonical: str, source: str) -> tuple[float, bool]:
         q = ureg.parse_expression(text) if text else ureg.Quantity(1.0)
         if not isinstance(q, pint.Quantity):
             q = ureg.Quantity(float(q))
-    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError, TypeError, ValueError, SyntaxError):
+    except Exception:  # pint's parser raises many kinds (AssertionError for "m/", ZeroDivisionError for "1/0"): all mean the same
         raise InputError(f"unknown unit {unit!r}; expected a unit such as m, ft, ms, g, deg/s", file=source, column=canonical) from None
     target = CANONICAL[canonical]
+    factor, pressure = None, False
     if canonical == "altitude":
         try:
-            return float(q.to("Pa").magnitude), True
+            factor, pressure = float(q.to("Pa").magnitude), True
         except pint.errors.DimensionalityError:
             pass
-    try:
-        return float(q.to(target).magnitude), False
-    except pint.errors.DimensionalityError:
-        extra = " or a pressure unit" if canonical == "altitude" else ""
-        raise InputError(f"unit {unit!r} cannot be converted to {target}{extra}", file=source, column=canonical) from None
+    if factor is None:
+        try:
+            factor = float(q.to(target).magnitude)
+        except pint.errors.DimensionalityError:
+            extra = " or a pressure unit" if canonical == "altitude" else ""
+            raise InputError(f"unit {unit!r} cannot be converted to {target}{extra}", file=source, column=canonical) from None
+    if not math.isfinite(factor) or factor == 0:
+        raise InputError(f"unit {unit!r} is {factor:g} {target}; expected a unit such as m, ft, ms, g, deg/s",
+                         file=source, column=canonical)
+    return factor, pressure
 
 
 def _number(table, key, default, source, canonical):

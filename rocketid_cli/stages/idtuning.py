@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import tomllib
 
 from ..core.filter import HOLDS
@@ -14,6 +15,11 @@ TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WAL
                    "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "nis_window",
                               "elevator_hold", "elevator_smoothing", "elevator_lag"),
                    "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
+
+
+# Keys that must be above zero, and why.
+POSITIVE = {("filter", "alpha"): "the sigma points' spread scales with it", ("filter", "max_substep"): "the step of the integrator",
+            ("filter", "nis_window"): "the span the divergence watch averages over"}
 
 
 def load_tuning(path) -> dict:
@@ -44,6 +50,8 @@ def load_tuning(path) -> dict:
             elif (section, key) == ("filter", "elevator_hold"):
                 if value not in HOLDS:
                     raise InputError(f"key 'filter.elevator_hold': expected one of {', '.join(map(repr, HOLDS))}, got {value!r}", file=path)
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise InputError(f"key '{section}.{key}': expected a number >= 0, got {value!r}", file=path)
+            elif (section, key) in POSITIVE and value == 0:
+                raise InputError(f"key '{section}.{key}': expected a number > 0 ({POSITIVE[section, key]}), got 0", file=path)
     return data

@@ -122,11 +122,17 @@ def simulate(vehicle: Vehicle, seed: int = 0, rate_hz: float | None = None, trut
     rate = vehicle.sensors.rate_hz if rate_hz is None else rate_hz
     if not np.isfinite(rate) or rate <= 0 or rate > 2000:
         raise UsageError(f"--rate: expected a sample rate from 0 to 2000 Hz, got {rate:g}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise UsageError(f"--seed: expected a whole number 0 or more, got {seed!r}")
     scale = {**vehicle.truth, **(truth_scale or {})}
     setup = flight_setup(vehicle, excitation)
     truth = ScaledTable(vehicle.aero_table, scale)
     dt = internal_step(rate)
     traj = flight.fly(setup, truth, dt, progress=progress)
+    if not np.isfinite(traj.liftoff_time) or not np.isfinite(traj.rail_exit_time):
+        where = "never leaves the rail" if np.isfinite(traj.liftoff_time) else "never lifts off"
+        raise VehicleError(f"the rocket {where}: its thrust does not overcome its weight along the rail; check [motor] "
+                         "thrust_curve (N) against mass (kg)", file=vehicle.source)
     d = flight.derived(setup, traj, truth)
     rng = np.random.default_rng(seed)
 

@@ -159,3 +159,29 @@ def test_reconstruct_and_report_refuse_tables_of_different_flights(tmp_path):
                                   "and none has that file's SHA-256); give the tables of one flight")
     out = run("report", b, tmp_path / "ida.parquet", tmp_path / "ra.parquet", "-o", tmp_path / "x.html")
     assert out.returncode == 2 and "was not made from" in out.stderr and not (tmp_path / "x.html").exists()
+
+
+def test_bad_settings_exit_2_with_one_line(tmp_path):
+    # Each used to end in a traceback: a negative seed, a sigma-point alpha of 0, and a motor
+    # too weak to leave the rail.
+    data = Path(__file__).resolve().parents[2] / "rocketid_cli" / "data"
+    (tmp_path / "default_aero.csv").write_text((data / "default_aero.csv").read_text())
+    text = (data / "default_vehicle.toml").read_text()
+    weak = "\n".join("thrust_curve = [[0.0, 0.0], [0.15, 50.0], [4.5, 0.0]]" if line.startswith("thrust_curve") else line
+                     for line in text.splitlines())
+    (tmp_path / "weak.toml").write_text(weak)
+    tel = tmp_path / "f.parquet"
+    assert run("simulate", "-o", tel, "-q").returncode == 0
+    (tmp_path / "t.toml").write_text("[filter]\nalpha = 0\n")
+    cases = {
+        ("simulate", "--seed", "-1", "-o", tmp_path / "s.parquet"): "rocketid: --seed: expected a whole number 0 or more, got -1",
+        ("identify", tel, "--tuning", tmp_path / "t.toml", "-o", tmp_path / "i.parquet"):
+            f"rocketid: {tmp_path / 't.toml'}: key 'filter.alpha': expected a number > 0 (the sigma points' spread scales with it), got 0",
+        ("simulate", "--vehicle", tmp_path / "weak.toml", "-o", tmp_path / "w.parquet"):
+            f"rocketid: {tmp_path / 'weak.toml'}: the rocket never lifts off: its thrust does not overcome its weight along the rail; "
+            "check [motor] thrust_curve (N) against mass (kg)",
+    }
+    for args, message in cases.items():
+        out = run(*args)
+        assert out.returncode == 2 and out.stderr.strip() == message, (args, out.stderr)
+    assert not any((tmp_path / n).exists() for n in ("s.parquet", "i.parquet", "w.parquet"))

@@ -30,6 +30,12 @@ CASES = {
                                  "map.toml: unknown canonical column 'airbrake'; expected one of: time, altitude, accel_x"),
     "ragged row": ({"log.csv": HEADER + GOOD_ROWS.replace("\n400,", "\n400,1,", 1)},
                    "log.csv: row 43: expected 3 fields as in the header (line 2), got 4"),
+    "unit ending in an operator": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ft"', 'unit = "m/"')},
+                                   "map.toml: column 'altitude': unknown unit 'm/'"),
+    "unit dividing by zero": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ft"', 'unit = "1/0"')},
+                              "map.toml: column 'altitude': unknown unit '1/0'"),
+    "unit as code": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ft"', 'unit = "__import__(\'os\')"')},
+                     "map.toml: column 'altitude': unknown unit \"__import__('os')\""),
     "missing log": ({}, "nolog.csv: log file not found"),
     "missing map": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": None}, "map.toml: column map not found"),
 }

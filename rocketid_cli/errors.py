@@ -61,11 +61,23 @@ def read_text(path, what: str, error=InputError) -> str:
     ``what`` names the file's role in the message ("vehicle file", "column map").
     """
     try:
-        with open(path, newline="", encoding="utf-8") as f:
-            return f.read()
+        with open(path, "rb") as f:
+            data = f.read()
     except FileNotFoundError:
         raise error(f"{what} not found", file=path) from None
     except IsADirectoryError:
         raise error(f"is a folder; expected the {what}", file=path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise error(f"cannot read the {what} ({exc.__class__.__name__})", file=path) from None
+    except OSError as exc:
+        raise error(f"cannot read the {what} ({exc.strerror or exc.__class__.__name__})", file=path) from None
+    try:
+        return decode_text(data)
+    except UnicodeDecodeError:
+        raise error(f"cannot read the {what}: not UTF-8 (or UTF-16 with its byte-order mark) text", file=path) from None
+
+
+def decode_text(data: bytes) -> str:
+    """Return ``data`` as text: UTF-16 where it starts with a UTF-16 byte-order mark, else UTF-8
+    (a UTF-8 byte-order mark, as some editors on Windows write, is dropped)."""
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
+        return data.decode("utf-16")
+    return data.decode("utf-8-sig")

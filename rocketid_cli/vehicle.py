@@ -15,6 +15,7 @@ is refused by name.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import math
 import tomllib
@@ -59,6 +60,11 @@ class _Section:
         self.allowed.append(key)
         if key not in self.data:
             if default is _MISSING:
+                # A required key missing beside one spelt like it is a typo, and is named as one.
+                close = difflib.get_close_matches(key, [k for k in self.data if isinstance(k, str)], n=1, cutoff=0.75)
+                if close:
+                    raise VehicleError(f"unknown key '{self.prefix}{close[0]}'; did you mean '{self.prefix}{key}'?",
+                                       file=self.source)
                 self._fail(key, "a value (the key is required)")
             return default
         return self.data[key]
@@ -121,8 +127,10 @@ class _Section:
     def finish(self):
         for key in self.data:
             if key not in self.allowed:
+                close = difflib.get_close_matches(str(key), self.allowed, n=1, cutoff=0.75)
+                hint = f"did you mean '{self.prefix}{close[0]}'? " if close else ""
                 raise VehicleError(
-                    f"unknown key '{self.prefix}{key}'; expected one of: {', '.join(self.allowed)}", file=self.source
+                    f"unknown key '{self.prefix}{key}'; {hint}expected one of: {', '.join(self.allowed)}", file=self.source
                 )
 
 

@@ -28,6 +28,7 @@ class RawLog:
     lines: np.ndarray  # file line number of each data row (1-based; Parquet: row number)
     kind: str  # "csv" or "parquet"
     comments: list = field(default_factory=list)
+    warnings: list = field(default_factory=list)  # what reading it dropped, for the user
     _numeric: dict = field(default_factory=dict)
 
     @property
@@ -78,6 +79,23 @@ def _unique(names):
 def _decode(data: bytes, source: str) -> str:
     if not data.strip():
         raise InputError("the file is empty; expected a CSV log with a header row", file=source)
+    if data.startswith((b"\xff\xfe", b"\xfe\xff")):  # UTF-16 with its byte-order mark (Windows "Unicode")
+        try:
+            return data.decode("utf-16")
+        except UnicodeDecodeError:
+            raise InputError("starts as UTF-16 text but does not decode as UTF-16", file=source) from None
+    head = data[:65536]
+    for zeros, encoding in ((head[1::2], "utf-16-le"), (head[0::2], "utf-16-be")):  # UTF-16 without a byte-order mark
+        if len(head) >= 4 and zeros.count(0) > 0.9 * (len(head) // 2):
+            try:
+                return data.decode(encoding)
+            except UnicodeDecodeError:
+                break
+    # A logger that loses power mid-write leaves NULs (or erased flash, 0xFF) in its last line:
+    # they are taken out here, and the row, now garbled, is dropped by read_csv.
+    cut = data.rstrip(b"\r\n\x00\xff").rfind(b"\n")
+    if cut >= 0 and (b"\x00" in data[cut:] or b"\xff" in data[cut:]):
+        data = data[:cut] + data[cut:].replace(b"\x00", b"").replace(b"\xff", b"")
     head = data[:65536]
     controls = sum(1 for b in head if b < 32 and b not in (9, 10, 13))
     if b"\x00" in head or controls > 0.01 * len(head):
@@ -138,8 +156,25 @@ def read_csv(path) -> RawLog:
     body = [(k + 1, ln) for k, ln in enumerate(lines[data_start:], start=data_start) if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
         raise InputError(f"a header row (line {header_line}) but no data rows", file=source)
-    rows = list(reader([ln for _, ln in body]))
+    rows = []
+    for line, text in body:
+        try:
+            rows.append(next(reader([text])))
+        except csv.Error as exc:  # a field over the csv module's limit (131072 characters), a stray NUL
+            if (line, text) == body[-1]:
+                rows.append(None)
+                break
+            raise InputError(f"not a CSV row ({exc}); expected {len(header)} fields as in the header (line {header_line})",
+                             file=source, row=line) from None
     width = len(header)
+    warnings = []
+    last = rows[-1]
+    if last is None or (len(rows) > 1 and _cut_short(last, rows[-2], width)):
+        # Power lost at landing: the logger's last line is cut short or garbled. It is dropped, not the log.
+        warnings.append(f"{source}: the last row (line {body[-1][0]}) is incomplete or garbled and was dropped")
+        rows, body = rows[:-1], body[:-1]
+        if not body:
+            raise InputError(f"a header row (line {header_line}) but no complete data row", file=source)
     for (line, _), row in zip(body, rows):
         if len(row) != width:
             if len(row) > width and not any(c.strip() for c in row[width:]):
@@ -149,7 +184,15 @@ def read_csv(path) -> RawLog:
     columns = list(zip(*rows))
     cells = {name: np.array(col, dtype=object) for name, col in zip(header, columns)}
     return RawLog(source=source, header=header, cells=cells, lines=np.array([ln for ln, _ in body]), kind="csv",
-                  comments=[c for _, c in comments])
+                  comments=[c for _, c in comments], warnings=warnings)
+
+
+def _cut_short(row, previous, width) -> bool:
+    """Whether the log's last ``row`` is a line the logger did not finish: fewer fields than the
+    header (or more, not all empty), or text where the row before it has a number."""
+    if len(row) < width or (len(row) > width and any(c.strip() for c in row[width:])):
+        return True
+    return any(_is_number(p) and p.strip() and c.strip() and not _is_number(c) for c, p in zip(row[:width], previous[:width]))
 
 
 def read_parquet(path) -> RawLog:

@@ -7,7 +7,7 @@ import tomllib
 
 from ..core.filter import HOLDS
 from ..core.rules import BIAS_PRIOR, GENERIC_PRIORS, STATE_WALK
-from ..errors import InputError
+from ..errors import InputError, read_text
 from .idread import MEASURED
 
 # The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
@@ -26,11 +26,9 @@ def load_tuning(path) -> dict:
     """Read and check a tuning TOML (None: no tuning); every section and key is checked."""
     if path is None:
         return {}
+    text = read_text(path, "tuning file")
     try:
-        with open(path, "rb") as f:
-            data = tomllib.load(f)
-    except FileNotFoundError:
-        raise InputError("tuning file not found", file=path) from None
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"not valid TOML ({exc})", file=path) from None
     allowed = TUNING_SECTIONS

@@ -141,7 +141,7 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         cmap, fallbacks = fmt.column_maps(log.header)
     if progress:
         progress(0.3, "converting")
-    warnings: list = []
+    warnings: list = list(log.warnings)
     raw = {name: _values(log, spec) for name, spec in cmap.columns.items()}
     alt = {name: _values(log, spec) for name, spec in fallbacks.items()}
     keep = _check_time(log, cmap.columns["time"], raw["time"], warnings)

@@ -36,6 +36,8 @@ CASES = {
                               "map.toml: column 'altitude': unknown unit '1/0'"),
     "unit as code": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ft"', 'unit = "__import__(\'os\')"')},
                      "map.toml: column 'altitude': unknown unit \"__import__('os')\""),
+    "a 20 MB line": ({"log.csv": HEADER + GOOD_ROWS.replace("\n300,", "\n300," + "9" * 20_000_000 + ",", 1)},
+                     "log.csv: row 33: not a CSV row (field larger than field limit (131072)); expected 3 fields"),
     "missing log": ({}, "nolog.csv: log file not found"),
     "missing map": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": None}, "map.toml: column map not found"),
 }
@@ -90,3 +92,27 @@ def test_infinite_readings_are_missing_and_the_summary_gives_the_apogee_height(t
     for name in ("altitude", "accel_x"):
         values = table[name].to_numpy()
         assert not __import__("numpy").isinf(values).any(), f"{name} holds an infinite value"
+
+
+
+def _ingest(tmp_path, log_bytes, map_text=MAP, map_bytes=None):
+    (tmp_path / "log.csv").write_bytes(log_bytes)
+    (tmp_path / "map.toml").write_bytes(map_bytes if map_bytes is not None else map_text.encode())
+    return subprocess.run([*CMD, "log.csv", "--map", "map.toml", "-o", "t.parquet"], capture_output=True, text=True, cwd=tmp_path)
+
+
+@pytest.mark.parametrize("cut", ["1200,", "1200,3", "1200,3.5,1.0\x00\x00zz"], ids=["one field", "two fields", "garbled"])
+def test_a_truncated_last_line_is_dropped_with_a_warning(tmp_path, cut):
+    # Power lost at landing leaves the last line unfinished: that row goes, not the log.
+    r = _ingest(tmp_path, (HEADER + GOOD_ROWS + cut + "\n").encode())
+    assert r.returncode == 0, r.stderr
+    assert "log.csv: the last row (line 53) is incomplete or garbled and was dropped" in r.stderr
+    assert "50 rows" in r.stdout
+
+
+def test_utf16_logs_and_a_map_with_a_byte_order_mark_are_read(tmp_path):
+    text = HEADER + GOOD_ROWS
+    for data in (text.encode("utf-16"), text.encode("utf-16-le")):  # with and without a byte-order mark
+        r = _ingest(tmp_path, data, map_bytes=b"\xef\xbb\xbf" + MAP.encode())
+        assert r.returncode == 0, r.stderr
+        assert r.stdout.startswith("wrote t.parquet: 50 rows")

@@ -43,6 +43,8 @@ def test_contract_keys_make_a_frozen_vehicle(tmp_path):
         (lambda t: t.replace("inertia = 2.5", "inertia = \"big\""), "key 'inertia': expected a positive number, got 'big'"),
         (lambda t: t.replace("inertia = 2.5\n", ""), "key 'inertia': expected a value (the key is required)"),
         (lambda t: t + "colour = \"red\"\n", "unknown key 'colour'; expected one of: name, mass"),
+        (lambda t: t.replace("reference_area", "reference_aera"), "unknown key 'reference_aera'; did you mean 'reference_area'?"),
+        (lambda t: t + "site_altitud = 3\n", "unknown key 'site_altitud'; did you mean 'site_altitude'? expected one of"),
         (lambda t: t + "[motor]\npropellant_mass = 1.0\nthrust_curve = [[0, 0], [1, 100]]\nnozzle = 3\n", "unknown key 'motor.nozzle'"),
         (lambda t: t + "[motor]\npropellant_mass = 1.0\nthrust_curve = [[1, 0], [0, 100]]\n", "key 'motor.thrust_curve': expected a list of at least two [time, value] pairs"),
         (lambda t: t + "[launch]\nelevation_deg = 120\n", "key 'launch.elevation_deg': expected a number from 1.0 to 90.0, got 120"),

@@ -70,7 +70,7 @@ def write_summary(summary, figure_data, out_dir, generated_at=None):
         html_path = out_dir / "summary.html"
         atomic_write(html_path, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
         md_path = out_dir / "summary.md"
-        write_markdown_files(md_path, figs, lambda items: _env().get_template("campaign.md.j2").render(figures=items, **ctx))
+        write_markdown_files(md_path, figs, lambda items: _env(markdown=True).get_template("campaign.md.j2").render(figures=items, **ctx))
     finally:
         for _, _, fig in figs:
             plt.close(fig)

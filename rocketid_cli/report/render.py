@@ -32,10 +32,22 @@ def _num(value, digits=2):
     return f"{value:.{digits}f}"
 
 
-def _env():
-    # HTML templates escape what they insert; Markdown ones must not (an apostrophe became &#39;)
+_MARKDOWN_SPECIAL = str.maketrans({"\\": "\\\\", "|": "\\|", "*": "\\*", "`": "\\`", "<": "\\<", "\n": " ", "\r": " "})
+
+
+def markdown_text(value) -> str:
+    """Return ``value`` as Markdown text that renders as written, also inside a table cell:
+    the characters GitHub-flavoured Markdown reads as syntax are escaped ("|r| <= 0.9" would
+    otherwise split a table's row)."""
+    return str(value).translate(_MARKDOWN_SPECIAL)
+
+
+def _env(markdown=False):
+    # HTML templates escape what they insert (autoescape); Markdown ones escape Markdown's
+    # syntax instead, never HTML's (an apostrophe became &#39;).
     env = Environment(loader=PackageLoader("rocketid_cli.report", "templates"),
-                      autoescape=select_autoescape(["html", "html.j2"], default_for_string=False), keep_trailing_newline=True)
+                      autoescape=select_autoescape(["html", "html.j2"], default_for_string=False), keep_trailing_newline=True,
+                      finalize=(lambda v: markdown_text(v) if isinstance(v, str) else v) if markdown else None)
     env.globals["fmt"] = _fmt
     env.globals["num"] = _num
     return env
@@ -70,7 +82,7 @@ def write_markdown(summary, output, generated_at=None):
     """Write Markdown with its figures as PNG files in ``<name>_files/`` beside it."""
     ctx = _context(summary, generated_at)
     write_markdown_files(output, figures.make_all(summary.series),
-                         lambda items: _env().get_template("report.md.j2").render(figures=items, **ctx))
+                         lambda items: _env(markdown=True).get_template("report.md.j2").render(figures=items, **ctx))
 
 
 def write_markdown_files(output, figs, render):

@@ -112,3 +112,41 @@ def test_the_page_renders_in_headless_chromium(chain, tmp_path):
 
     img = imread(shot)
     assert img[..., :3].std() > 0.05, "the screenshot is blank"
+
+
+def test_markdown_tables_render_as_github_flavoured_markdown(chain, tmp_path):
+    # Rendered by markdown-it (CommonMark with GFM tables): every table row keeps its cells
+    # (the model's reason, "|r| <= 0.9", used to split its row) and the text reads as written.
+    from html.parser import HTMLParser as _Parser
+
+    import markdown_it
+
+    out = tmp_path / "r.md"
+    report.run(*chain, out)
+    html = markdown_it.MarkdownIt("commonmark").enable("table").render(out.read_text())
+
+    class Rows(_Parser):
+        def __init__(self):
+            super().__init__()
+            self.tables, self.text = [], []
+
+        def handle_starttag(self, tag, attrs):
+            if tag == "table":
+                self.tables.append([])
+            elif tag == "tr":
+                self.tables[-1].append(0)
+            elif tag in ("td", "th"):
+                self.tables[-1][-1] += 1
+
+        def handle_data(self, data):
+            self.text.append(data)
+
+    parsed = Rows()
+    parsed.feed(html)
+    assert len(parsed.tables) >= 3, "expected the data, parameter and reconstruction tables"
+    for rows in parsed.tables:
+        assert len(set(rows)) == 1, f"a table's rows have different numbers of cells: {rows}"
+    text = "".join(parsed.text)
+    _, imeta = __import__("rocketid_cli.tables", fromlist=["read_table"]).read_table(chain[1], "identification")
+    assert imeta["model_reason"] in text, f"the model's reason does not read as written: {imeta['model_reason']!r}"
+    assert "|r| <= 0.9" in imeta["model_reason"]

@@ -53,6 +53,10 @@ class IngestResult:
     channels: dict  # canonical -> report
 
 
+TIME_STEP = (1e-4, 1.0)  # s: the median sample interval of a flight log (10 kHz to 1 Hz)
+MAX_LOG_SPAN = 24 * 3600.0  # s: a log this long is a unit error, not a flight
+
+
 def _values(log: RawLog, spec: ColumnSpec) -> np.ndarray:
     total = np.zeros(log.n_rows)
     for name, w in zip(spec.names, spec.weights):
@@ -74,6 +78,18 @@ def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list) ->
         raise InputError(f"time goes backwards ({t[k]:.6g} s after {t[k - 1]:.6g} s); expected increasing time",
                          file=log.source, row=int(log.lines[k]), column=col)
     keep = np.concatenate([[True], dt > 0])
+    step = float(np.median(dt[dt > 0])) if (dt > 0).any() else None
+    # A time in ms declared as s reads a 45 s flight as 12 hours sampled every 20 s; s declared as
+    # ms reads a 50 Hz log as 50 kHz: neither is a flight log.
+    why = None
+    if step is not None and not TIME_STEP[0] <= step <= TIME_STEP[1]:
+        why = f"its samples are {step:.3g} s apart ({1 / step:.3g} Hz)"
+    elif t[-1] - t[0] > MAX_LOG_SPAN:
+        why = f"it spans {(t[-1] - t[0]) / 3600:.3g} hours"
+    if why is not None:
+        raise InputError(f"{why}, which no flight log does (samples {TIME_STEP[0]:g} to {TIME_STEP[1]:g} s apart, at most "
+                         f"{MAX_LOG_SPAN / 3600:g} hours); check the time unit, '{spec.unit}' in the column map",
+                         file=log.source, column=col)
     n_dup = int((~keep).sum())
     if n_dup:
         warnings.append(f"{log.source}: {n_dup} rows repeat the previous timestamp and were dropped (first at row "

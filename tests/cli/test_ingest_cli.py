@@ -38,6 +38,11 @@ CASES = {
                      "map.toml: column 'altitude': unknown unit \"__import__('os')\""),
     "a 20 MB line": ({"log.csv": HEADER + GOOD_ROWS.replace("\n300,", "\n300," + "9" * 20_000_000 + ",", 1)},
                      "log.csv: row 33: not a CSV row (field larger than field limit (131072)); expected 3 fields"),
+    "ms declared as s": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ms"', 'unit = "s"')},
+                         "log.csv: column 'Time (ms)': its samples are 10 s apart (0.1 Hz), which no flight log does (samples "
+                         "0.0001 to 1 s apart, at most 24 hours); check the time unit, 's' in the column map"),
+    "s declared as us": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ms"', 'unit = "us"')},
+                         "log.csv: column 'Time (ms)': its samples are 1e-05 s apart (1e+05 Hz), which no flight log does"),
     "missing log": ({}, "nolog.csv: log file not found"),
     "missing map": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": None}, "map.toml: column map not found"),
 }

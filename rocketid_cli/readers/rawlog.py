@@ -140,12 +140,19 @@ def read_csv(path) -> RawLog:
     except csv.Error:
         delimiter = ","
     reader = lambda rows: csv.reader(rows, delimiter=delimiter, skipinitialspace=True)  # noqa: E731
-    first = next(reader([lines[i]]))
+
+    def header_row(text, line):
+        try:
+            return next(reader([text]))
+        except csv.Error as exc:  # a field over the csv module's limit (131072 characters)
+            raise InputError(f"not a CSV row ({exc}); expected a header row of column names", file=source, row=line) from None
+
+    first = header_row(lines[i], i + 1)
     filled = [c for c in first if c.strip()]
     if sum(_is_number(c) for c in filled) >= 0.5 * len(filled):
         # Mostly numbers: data starts at once, and the header is the last comment line (AltOS).
-        if comments and len(next(reader([comments[-1][1]]))) == len(first):
-            header_line, header = comments[-1][0], next(reader([comments[-1][1]]))
+        if comments and len(header_row(comments[-1][1], comments[-1][0])) == len(first):
+            header_line, header = comments[-1][0], header_row(comments[-1][1], comments[-1][0])
             comments = comments[:-1]
             data_start = i
         else:

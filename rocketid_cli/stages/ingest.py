@@ -59,9 +59,10 @@ MAX_LOG_SPAN = 24 * 3600.0  # s: a log this long is a unit error, not a flight
 
 def _values(log: RawLog, spec: ColumnSpec) -> np.ndarray:
     total = np.zeros(log.n_rows)
-    for name, w in zip(spec.names, spec.weights):
-        total = total + w * log.numeric(name)
-    return spec.factor * (spec.scale * total + spec.offset)
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge cell becomes inf, which the range check reports
+        for name, w in zip(spec.names, spec.weights):
+            total = total + w * log.numeric(name)
+        return spec.factor * (spec.scale * total + spec.offset)
 
 
 def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list) -> np.ndarray:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import glob
 import html
 import os
+import shutil
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from importlib import resources
 from pathlib import Path
@@ -60,21 +62,49 @@ def _is_telemetry(path: Path) -> bool:
 
 
 def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> dict:
-    """Run the chain for one log into ``out_dir``; return its line of the index."""
-    from . import identify, ingest, reconstruct, report
+    """Run the chain for one log into ``out_dir``; return its line of the index.
 
+    All or nothing: outputs of an earlier run in ``out_dir`` are set aside first, and if any
+    stage fails or is interrupted, what this run wrote is removed and they are put back (a
+    folder this run created is removed)."""
     log, out = Path(log), Path(out_dir)
     map_path, vehicle_path = _beside(log, "map.toml", map_path), _beside(log, "vehicle.toml", vehicle_path)
     tel, ident, recon = out / "telemetry.parquet", out / "identification.parquet", out / "reconstruction.parquet"
+    is_telemetry = _is_telemetry(log)
     written = [tel, ident, recon, out / "report.html", out / "report.md", out / "report_files", out / "metrics.json"]
-    refuse_overwrite(written[1:] if _is_telemetry(log) else written, [log, map_path, vehicle_path])
+    if is_telemetry:
+        written = written[1:]
+    refuse_overwrite(written, [log, map_path, vehicle_path])
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
+    aside = Path(tempfile.mkdtemp(dir=out, prefix=".earlier-run-"))
+    for path in written:
+        if path.exists():
+            os.replace(path, aside / path.name)
+    try:
+        line = _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress)
+    except BaseException:
+        for path in written:
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            elif path.exists():
+                path.unlink()
+        for kept in aside.iterdir():
+            os.replace(kept, out / kept.name)
+        shutil.rmtree(aside, ignore_errors=True)
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+    shutil.rmtree(aside, ignore_errors=True)
+    return line
+
+
+def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, progress) -> dict:
+    from . import identify, ingest, reconstruct, report
+
     step = lambda i, name: progress(i / len(STEPS), name) if progress else None  # noqa: E731
     step(0, "ingest")
-    is_telemetry = _is_telemetry(log)
-    if is_telemetry:
-        tel = log
-    else:
+    if not is_telemetry:
         from ..vehicle import load_vehicle
 
         vehicle = load_vehicle(vehicle_path) if vehicle_path is not None else None

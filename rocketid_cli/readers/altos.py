@@ -16,18 +16,30 @@ corrupt still ingests on its high-g accelerometer.
 from __future__ import annotations
 
 from ..colmap import ColumnMap, parse_map
+from ..errors import InputError
 
 NAME = "AltOS CSV"
-_SIGNATURE = ("version", "serial", "flight", "call", "time", "state", "state_name", "acceleration", "pressure")
+# Names only AltOS's CSV export writes (AltosCSV: general, radio, flight state, basic sensors and
+# voltages); a header is AltOS's when it has ``time`` and ``height`` and at least two of them,
+# in any order, so that exports with or without ``call`` or ``clock``, ground-station
+# telemetry records (``rssi``, ``lqi``) and exports trimmed to a few columns are all recognised.
+_AOS_NAMES = {"version", "serial", "flight", "call", "clock", "rssi", "lqi", "state", "state_name", "speed", "accel_speed",
+              "baro_speed", "drogue_voltage", "main_voltage", "battery_voltage", "pyro", "tilt"}
 
-_BASE = """
+_TIME = """
 [columns.time]
 name = "time"
 unit = "s"
-
+"""
+_HEIGHT = """
 [columns.altitude]
 name = "height"
 unit = "m"
+"""
+_PRESSURE = """
+[columns.altitude]
+name = "pressure"
+unit = "Pa"
 """
 _AXIAL = """
 [columns.accel_x]
@@ -50,17 +62,31 @@ unit = "deg/s"
 """
 
 
+def _names(header) -> set:
+    return {h.lstrip("#").strip() for h in header}
+
+
 def detect(header) -> bool:
-    """Return True for an AltOS CSV header (its first columns are fixed)."""
-    names = [h.lstrip("#").strip() for h in header[: len(_SIGNATURE)]]
-    return tuple(names) == _SIGNATURE
+    """Return True for an AltOS CSV header: ``time`` and an altitude (``height`` or
+    ``pressure``), and at least two names only AltOS writes."""
+    names = _names(header)
+    return "time" in names and bool(names & {"height", "pressure"}) and len(names & _AOS_NAMES) >= 2
 
 
 def column_maps(header) -> tuple[ColumnMap, dict]:
-    """Return (the map, fallbacks): fallbacks maps a canonical column to an alternative spec."""
-    names = {h.lstrip("#").strip() for h in header}
-    axial = parse_map(_BASE + _AXIAL, "AltOS built-in map")
+    """Return (the map, fallbacks): fallbacks maps a canonical column to an alternative spec.
+
+    The altitude is ``height`` (above the pad), else the ``pressure``; the axial acceleration is
+    the IMU's ``accel_x`` where the log has the pitch-plane IMU channels (with the pad-zeroed
+    ``acceleration`` as its fallback), else ``acceleration`` + g. A log with neither (an
+    EasyMini, a barometer only) is refused: identification needs the axial acceleration."""
+    names = _names(header)
+    base = _TIME + (_HEIGHT if "height" in names else _PRESSURE)
+    axial = parse_map(base + _AXIAL, "AltOS built-in map") if "acceleration" in names else None
     if {"accel_x", "accel_y", "gyro_pitch"} <= names:
-        imu = parse_map(_BASE + _IMU, "AltOS built-in map")
-        return imu, {"accel_x": axial.columns["accel_x"]}
-    return axial, {}
+        imu = parse_map(base + _IMU, "AltOS built-in map")
+        return imu, ({"accel_x": axial.columns["accel_x"]} if axial is not None else {})
+    if axial is not None:
+        return axial, {}
+    raise InputError("an AltOS export without an accelerometer (no 'acceleration' or 'accel_x' column); identification "
+                     "needs the axial acceleration")

@@ -155,7 +155,10 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         if fmt is None:
             raise InputError("no column map given and the log's format is not one rocketid recognises (AltOS CSV); "
                              "pass --map MAP.toml (see docs/contract.md, 'Column maps in full')", file=log.source)
-        cmap, fallbacks = fmt.column_maps(log.header)
+        try:
+            cmap, fallbacks = fmt.column_maps(log.header)
+        except InputError as exc:
+            raise InputError(exc.detail, file=log.source) from None
     if progress:
         progress(0.3, "converting")
     warnings: list = list(log.warnings)

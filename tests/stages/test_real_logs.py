@@ -73,3 +73,57 @@ def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
     assert v["altitude"]["ratio"] < 0.8, f"expected the identified altitude error well under the design Cd's, got ratio {v['altitude']['ratio']:.2f}"
     apogee = result.metadata["events"]["telemetry"]["apogee_altitude"]
     assert abs(apogee / 762.28 - 1) < 0.02
+
+
+def _altos_shape(tmp_path, name, columns, insert=None):
+    """Write the TeleMega log with only ``columns`` (in that order; ``insert`` = {name: value}
+    adds a constant column, as clock, rssi and lqi are in other exports)."""
+    import csv
+
+    with open(TELEMEGA, newline="") as f:
+        rows = list(csv.reader(f))
+    header = [h.lstrip("#") for h in rows[0]]
+    index = {h: header.index(h) for h in header}  # the first of a repeated name (altitude: barometric, then GPS)
+    out = []
+    for row in rows[1:]:
+        cells = {**{h: row[index[h]].strip() for h in columns if h in index}, **(insert or {})}
+        out.append(",".join(cells[h] for h in columns))
+    path = tmp_path / f"{name}.csv"
+    path.write_text("#" + ",".join(columns) + "\n" + "\n".join(out) + "\n")
+    return path
+
+
+ALTOS_SHAPES = {
+    # EasyMega/TeleMega eeprom export without a callsign (no call column)
+    "no call": ["version", "serial", "flight", "time", "state", "state_name", "acceleration", "pressure", "altitude", "height",
+                "speed", "temperature", "accel_x", "accel_y", "accel_z", "gyro_roll", "gyro_pitch", "gyro_yaw"],
+    # older exports: the tick clock after time
+    "with clock": ["version", "serial", "flight", "call", "time", "clock", "state", "state_name", "acceleration", "pressure",
+                   "altitude", "height", "speed"],
+    # a ground station's telemetry record: radio columns first
+    "telemetry record": ["version", "serial", "flight", "call", "time", "rssi", "lqi", "state", "state_name", "acceleration",
+                         "pressure", "altitude", "height", "speed", "battery_voltage"],
+    # a user's trimmed export, in another order
+    "trimmed": ["height", "time", "acceleration", "speed", "state_name"],
+    # trimmed to the pressure: the altitude comes from it
+    "trimmed to pressure": ["time", "state", "state_name", "acceleration", "pressure"],
+}
+
+
+@pytest.mark.parametrize("shape", list(ALTOS_SHAPES), ids=list(ALTOS_SHAPES))
+def test_altos_exports_are_recognised_by_their_columns(tmp_path, shape):
+    cols = ALTOS_SHAPES[shape]
+    path = _altos_shape(tmp_path, shape.replace(" ", "-"), cols, {"clock": "0", "rssi": "-70", "lqi": "90"})
+    r = ingest(path)
+    assert r.metadata["source_format"] == "AltOS CSV"
+    assert abs(r.metadata["apogee"] / 3898.0 - 1) < 0.02, f"{shape}: apogee {r.metadata['apogee']:.0f} m, expected about 3898 m"
+    assert {"time", "altitude", "accel_x"} <= set(r.columns)
+
+
+def test_an_altos_export_without_an_accelerometer_is_refused_by_name(tmp_path):
+    from rocketid_cli.errors import InputError
+
+    path = _altos_shape(tmp_path, "easymini", ["version", "serial", "flight", "time", "state", "state_name", "pressure",
+                                               "altitude", "height", "speed"])
+    with pytest.raises(InputError, match="an AltOS export without an accelerometer"):
+        ingest(path)

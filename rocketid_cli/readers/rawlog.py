@@ -149,14 +149,16 @@ def read_csv(path) -> RawLog:
 
     first = header_row(lines[i], i + 1)
     filled = [c for c in first if c.strip()]
-    if sum(_is_number(c) for c in filled) >= 0.5 * len(filled):
-        # Mostly numbers: data starts at once, and the header is the last comment line (AltOS).
+    if any(_is_number(c) for c in filled):
+        # A number is data, never a column's name: the first line is a data row (and a line of
+        # names, if any, is the last comment line, as AltOS writes it).
         if comments and len(header_row(comments[-1][1], comments[-1][0])) == len(first):
             header_line, header = comments[-1][0], header_row(comments[-1][1], comments[-1][0])
             comments = comments[:-1]
             data_start = i
         else:
-            raise InputError("no header row; expected column names on the first line that is not a # comment", file=source, row=i + 1)
+            raise InputError("no header row: the first line holds numbers, a data row; expected column names on the first line "
+                             "that is not a # comment", file=source, row=i + 1)
     else:
         header_line, header, data_start = i + 1, first, i + 1
     header = _unique([h.strip() for h in header])

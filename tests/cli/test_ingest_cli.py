@@ -43,6 +43,9 @@ CASES = {
                          "0.0001 to 1 s apart, at most 24 hours); check the time unit, 's' in the column map"),
     "s declared as us": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": MAP.replace('unit = "ms"', 'unit = "us"')},
                          "log.csv: column 'Time (ms)': its samples are 1e-05 s apart (1e+05 Hz), which no flight log does"),
+    "header-less log": ({"log.csv": GOOD_ROWS}, "log.csv: row 1: no header row: the first line holds numbers, a data row"),
+    "header-less log with text cells": ({"log.csv": GOOD_ROWS.replace("\n", ",boost\n")},
+                                        "log.csv: row 1: no header row: the first line holds numbers, a data row"),
     "missing log": ({}, "nolog.csv: log file not found"),
     "missing map": ({"log.csv": HEADER + GOOD_ROWS, "map.toml": None}, "map.toml: column map not found"),
 }

@@ -12,7 +12,9 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -146,7 +148,12 @@ def atomic_write(path, writer) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(f"cannot create the output folder ({exc.strerror})", file=path.parent) from None
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    if path.is_dir():
+        raise InputError("is a folder; expected the path of a file to write", file=path)
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:  # named by the output, not by the hidden temporary file
+        raise InputError(f"cannot write here ({exc.strerror})", file=path) from None
     os.close(fd)
     try:
         writer(tmp)
@@ -242,3 +249,37 @@ def check_made_from(path, meta: dict, sources: list) -> None:
             names = ", ".join(str(r.get("path")) for r in recorded if isinstance(r, dict))
             raise InputError(f"was not made from {source} (it records its inputs as {names}, and none has that file's "
                              "SHA-256); give the tables of one flight", file=path)
+
+
+@contextmanager
+def all_or_nothing(paths):
+    """Write the files and folders ``paths`` as one: a folder that cannot be written is refused
+    before anything is; those that exist are set aside; and if the block raises or is
+    interrupted, what it wrote is removed and they are put back. None entries are skipped."""
+    from .errors import InputError
+
+    paths = [Path(p) for p in paths if p is not None]
+    for p in paths:
+        if p.parent.is_dir() and not os.access(p.parent, os.W_OK):
+            raise InputError("cannot write here: the folder is not writable; nothing was written", file=p)
+    holders, aside = {}, {}
+    try:
+        for p in paths:
+            if p.exists():
+                if p.parent not in holders:
+                    holders[p.parent] = Path(tempfile.mkdtemp(dir=p.parent, prefix=".earlier-"))
+                aside[p] = holders[p.parent] / p.name
+                os.replace(p, aside[p])
+        yield
+    except BaseException:
+        for p in paths:
+            if p.is_dir() and not p.is_symlink():
+                shutil.rmtree(p, ignore_errors=True)
+            elif p.exists() or p.is_symlink():
+                p.unlink()
+        for p, kept in aside.items():
+            os.replace(kept, p)
+        raise
+    finally:
+        for holder in holders.values():
+            shutil.rmtree(holder, ignore_errors=True)

@@ -17,7 +17,7 @@ from scipy import stats
 from ..core import aero
 from ..core.eom import MIN_SPEED
 from ..errors import UsageError, WorkFailed
-from ..tables import atomic_write, check_made_from, read_table, refuse_overwrite
+from ..tables import all_or_nothing, atomic_write, check_made_from, read_table, refuse_overwrite
 from ..vehicle import vehicle_from_metadata
 from .common import fill_gaps, present, truth_reference
 
@@ -225,11 +225,12 @@ def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=()
     refuse_overwrite(written, [telemetry_path, id_path, recon_path])
     summary = summarise(telemetry_path, id_path, recon_path)
     failed = check(summary.metrics, fail_on)
-    for output in outputs:
-        write(summary, output, generated_at)
-    if json_path is not None:
-        text = json.dumps(summary.metrics, indent=2, sort_keys=True, default=float)
-        atomic_write(json_path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
+    with all_or_nothing(written):  # every output or none (a read-only folder for --json left the HTML behind)
+        for output in outputs:
+            write(summary, output, generated_at)
+        if json_path is not None:
+            text = json.dumps(summary.metrics, indent=2, sort_keys=True, default=float)
+            atomic_write(json_path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))
     if failed:
         raise WorkFailed("--fail-on: " + "; ".join(failed) + f" (the report was written to {', '.join(map(str, outputs))})")
     return summary

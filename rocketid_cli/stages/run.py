@@ -12,13 +12,12 @@ import glob
 import html
 import os
 import shutil
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from importlib import resources
 from pathlib import Path
 
 from ..errors import InputError, RocketidError
-from ..tables import atomic_write, read_metadata, refuse_overwrite
+from ..tables import all_or_nothing, atomic_write, read_metadata, refuse_overwrite
 
 SAMPLE = "excited-50hz"
 STEPS = ("ingest", "identify", "reconstruct", "report")
@@ -77,26 +76,13 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     refuse_overwrite(written, [log, map_path, vehicle_path])
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    aside = Path(tempfile.mkdtemp(dir=out, prefix=".earlier-run-"))
-    for path in written:
-        if path.exists():
-            os.replace(path, aside / path.name)
     try:
-        line = _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress)
+        with all_or_nothing(written):
+            return _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress)
     except BaseException:
-        for path in written:
-            if path.is_dir():
-                shutil.rmtree(path, ignore_errors=True)
-            elif path.exists():
-                path.unlink()
-        for kept in aside.iterdir():
-            os.replace(kept, out / kept.name)
-        shutil.rmtree(aside, ignore_errors=True)
         if created:
             shutil.rmtree(out, ignore_errors=True)
         raise
-    shutil.rmtree(aside, ignore_errors=True)
-    return line
 
 
 def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, progress) -> dict:

@@ -185,3 +185,19 @@ def test_bad_settings_exit_2_with_one_line(tmp_path):
         out = run(*args)
         assert out.returncode == 2 and out.stderr.strip() == message, (args, out.stderr)
     assert not any((tmp_path / n).exists() for n in ("s.parquet", "i.parquet", "w.parquet"))
+
+
+def test_report_writes_every_output_or_none(tmp_path):
+    # A --json that cannot be written used to leave report.html behind; an output that is a
+    # folder was named by its hidden temporary file.
+    tel, ident, recon = tmp_path / "f.parquet", tmp_path / "i.parquet", tmp_path / "r.parquet"
+    assert run("simulate", "-o", tel, "-q").returncode == 0
+    assert run("identify", tel, "-o", ident, "-q").returncode == 0
+    assert run("reconstruct", tel, ident, "-o", recon, "-q").returncode == 0
+    out = run("report", tel, ident, recon, "-o", tmp_path / "report.html", "--json", tel / "m.json")
+    assert out.returncode == 2 and out.stderr.strip() == f"rocketid: {tel}: cannot create the output folder (File exists)"
+    assert not (tmp_path / "report.html").exists()
+    (tmp_path / "a.html").mkdir()
+    out = run("report", tel, ident, recon, "-o", tmp_path / "a.html")
+    assert out.returncode == 2 and out.stderr.strip() == f"rocketid: {tmp_path / 'a.html'}: is a folder; expected the path of a file to write"
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no temporary file left

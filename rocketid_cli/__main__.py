@@ -1,3 +1,3 @@
-from rocketid_cli.cli import main
+from rocketid_cli.entry import main
 
 main()

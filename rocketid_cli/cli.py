@@ -80,10 +80,14 @@ def _fail(message: str, code: int) -> None:
 
 def _guard(debug: bool, work):
     """Run ``work()``; turn a RocketidError into one line on stderr and its exit status."""
+    from . import interrupt
     from .errors import RocketidError
 
+    previous = interrupt.install()
     try:
-        return work()
+        done = work()
+        interrupt.check()  # a Ctrl-C that something swallowed still ends the command
+        return done
     except RocketidError as exc:
         if debug:
             raise
@@ -93,7 +97,11 @@ def _guard(debug: bool, work):
             raise
         _fail(f"{exc.filename or 'a file'}: {exc.strerror or exc}", 2)
     except KeyboardInterrupt:
+        if previous is interrupt.exit_at_once:  # the console script: every cleanup has run; skip the slow teardown
+            interrupt.exit_at_once()
         _fail("interrupted; no output was written", 130)
+    finally:
+        interrupt.restore(previous)
 
 
 def _say(quiet: bool, text: str) -> None:

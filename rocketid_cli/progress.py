@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
+from . import interrupt
+
 
 class Progress:
     """Report the fraction done of one task; use as a context manager."""
@@ -36,6 +38,7 @@ class Progress:
 
     def __call__(self, fraction: float, note: str = "") -> None:
         """Report ``fraction`` (0..1) done; ``note`` says where the work is (plain lines show it)."""
+        interrupt.check()
         if self.quiet:
             return
         if self._bar is not None:

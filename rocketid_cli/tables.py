@@ -24,7 +24,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from . import __version__
+from . import __version__, interrupt
 from .errors import InputError, SchemaError
 
 METADATA_KEY = b"rocketid"
@@ -160,6 +160,7 @@ def atomic_write(path, writer) -> None:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the usual permissions
+        interrupt.check()  # an interrupt that something swallowed still stops the write
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -271,6 +272,7 @@ def all_or_nothing(paths):
                 aside[p] = holders[p.parent] / p.name
                 os.replace(p, aside[p])
         yield
+        interrupt.check()  # an interrupt that something swallowed still undoes the block
     except BaseException:
         for p in paths:
             if p.is_dir() and not p.is_symlink():

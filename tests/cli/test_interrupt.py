@@ -1,0 +1,65 @@
+"""Ctrl-C at random moments: `run` and `identify --smooth` are interrupted (SIGINT, as a
+terminal sends it) at 20 moments each. Every one ends within a second with exit 130 and the one
+line "interrupted; no output was written", no traceback and no new file; one that finished
+before the signal has written all its outputs."""
+
+import random
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+SCRIPT = str(Path(sys.executable).parent / "rocketid")
+SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
+MOMENTS = 20
+
+
+def _interrupt(cmd, cwd, moment):
+    """Start ``cmd`` in ``cwd``, send SIGINT after ``moment`` s; return (exit code, stderr, s from signal to exit)."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(moment)
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    return proc.returncode, err, time.monotonic() - sent
+
+
+def _cases(tmp_path, name, make_cmd, horizon, outputs):
+    rng = random.Random(hash(name) % 1000)
+    dirs = []
+    for i in range(MOMENTS):
+        d = tmp_path / f"{name}-{i}"
+        d.mkdir()
+        dirs.append((d, rng.uniform(0.3, horizon)))
+    before = {d: set(p.name for p in d.iterdir()) for d, _ in dirs}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(lambda dm: (dm, _interrupt(make_cmd(dm[0]), dm[0], dm[1])), dirs))
+    interrupted = 0
+    for (d, moment), (code, err, latency) in results:
+        names = set(p.name for p in d.iterdir()) - before[d]
+        assert "Traceback" not in err and "Exception ignored" not in err, f"at {moment:.2f} s: {err}"
+        if code == 0:  # done before the signal: every output there
+            assert set(outputs) <= names, f"at {moment:.2f} s: exit 0 without {set(outputs) - names}"
+            continue
+        interrupted += 1
+        assert code == 130, f"at {moment:.2f} s: exit {code}: {err}"
+        assert err.strip().splitlines()[-1] == "rocketid: interrupted; no output was written", err
+        assert not names, f"at {moment:.2f} s: left behind {sorted(names)}"
+        assert latency < 1.0, f"at {moment:.2f} s: {latency:.2f} s from the signal to the exit"
+    assert interrupted >= MOMENTS // 2, f"only {interrupted} of {MOMENTS} runs were still going when interrupted"
+
+
+def test_ctrl_c_during_run(tmp_path):
+    cmd = lambda d: [SCRIPT, "run", str(SAMPLE / "flight.csv"), "--out-dir", str(d / "out")]  # noqa: E731
+    _cases(tmp_path, "run", cmd, 12.0, ["out"])
+
+
+def test_ctrl_c_during_identify_smooth(tmp_path):
+    tel = tmp_path / "f.parquet"
+    assert subprocess.run([SCRIPT, "simulate", "--seed", "4", "--rate", "50", "-o", str(tel), "-q"]).returncode == 0
+    cmd = lambda d: [SCRIPT, "identify", str(tel), "--smooth", "-o", str(d / "id.parquet")]  # noqa: E731
+    _cases(tmp_path, "identify", cmd, 4.0, ["id.parquet"])

@@ -253,13 +253,18 @@ def check_made_from(path, meta: dict, sources: list) -> None:
 
 
 @contextmanager
-def all_or_nothing(paths):
-    """Write the files and folders ``paths`` as one: a folder that cannot be written is refused
-    before anything is; those that exist are set aside; and if the block raises or is
-    interrupted, what it wrote is removed and they are put back. None entries are skipped."""
+def all_or_nothing(paths, folders=()):
+    """Write the files ``paths`` and the folders ``folders`` as one: a file path that is a
+    folder, or a folder that cannot be written, is refused before anything is written; those
+    that exist are set aside; and if the block raises or is interrupted, what it wrote is removed
+    and they are put back. None entries are skipped."""
     from .errors import InputError
 
-    paths = [Path(p) for p in paths if p is not None]
+    files = [Path(p) for p in paths if p is not None]
+    for p in files:
+        if p.is_dir():
+            raise InputError("is a folder; expected the path of a file to write", file=p)
+    paths = files + [Path(p) for p in folders if p is not None]
     for p in paths:
         if p.parent.is_dir() and not os.access(p.parent, os.W_OK):
             raise InputError("cannot write here: the folder is not writable; nothing was written", file=p)

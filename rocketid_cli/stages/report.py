@@ -221,11 +221,12 @@ def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=()
     outputs = [outputs] if isinstance(outputs, (str, Path)) else list(outputs)
     for output in outputs:
         _kind(output)
-    written = outputs + [json_path] + [Path(o).parent / f"{Path(o).stem}_files" for o in outputs if _kind(o) == ".md"]
-    refuse_overwrite(written, [telemetry_path, id_path, recon_path])
+    folders = [Path(o).parent / f"{Path(o).stem}_files" for o in outputs if _kind(o) == ".md"]
+    written = outputs + [json_path]
+    refuse_overwrite(written + folders, [telemetry_path, id_path, recon_path])
     summary = summarise(telemetry_path, id_path, recon_path)
     failed = check(summary.metrics, fail_on)
-    with all_or_nothing(written):  # every output or none (a read-only folder for --json left the HTML behind)
+    with all_or_nothing(written, folders):  # every output or none (a read-only folder for --json left the HTML behind)
         for output in outputs:
             write(summary, output, generated_at)
         if json_path is not None:

@@ -70,14 +70,14 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     map_path, vehicle_path = _beside(log, "map.toml", map_path), _beside(log, "vehicle.toml", vehicle_path)
     tel, ident, recon = out / "telemetry.parquet", out / "identification.parquet", out / "reconstruction.parquet"
     is_telemetry = _is_telemetry(log)
-    written = [tel, ident, recon, out / "report.html", out / "report.md", out / "report_files", out / "metrics.json"]
+    written = [tel, ident, recon, out / "report.html", out / "report.md", out / "metrics.json"]
     if is_telemetry:
         written = written[1:]
-    refuse_overwrite(written, [log, map_path, vehicle_path])
+    refuse_overwrite(written + [out / "report_files"], [log, map_path, vehicle_path])
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     try:
-        with all_or_nothing(written):
+        with all_or_nothing(written, [out / "report_files"]):
             return _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress)
     except BaseException:
         if created:

@@ -185,18 +185,21 @@ def summary(layout, result, t):
     force = [n for n in layout.params if n.startswith(("cl", "cd")) and params[n]["rel_std_pct"] < 100 * CONVERGED_SIGMA]
     converged_at = None
     if force:
-        ok = np.ones(t.size, dtype=bool)
-        for n in force:
-            i = layout.index(n)
-            x, sd = result.x[:, i], result.std[:, i]
-            sigma_ok = sd < CONVERGED_SIGMA * np.abs(x)
-            # sigma under the limit from each time to the end
+        # Candidates: sigma under the limit from each time to the end, for every parameter (one
+        # vectorised pass); then the first candidate at which each is also steady over the next
+        # CONVERGED_HOLD s (checked in order, stopping at the first: a long log's answer without
+        # a per-step loop over all of it).
+        cols = [layout.index(n) for n in force]
+        ok = t + CONVERGED_HOLD <= t[-1]
+        for i in cols:
+            sigma_ok = result.std[:, i] < CONVERGED_SIGMA * np.abs(result.x[:, i])
             ok &= np.flip(np.logical_and.accumulate(np.flip(sigma_ok)))
-            ahead = np.searchsorted(t, t + CONVERGED_HOLD, side="right")
-            steady = np.array([np.all(np.abs(x[k:ahead[k]] - x[k]) <= CONVERGED_BAND * abs(x[k])) for k in range(t.size)])
-            ok &= steady & (t + CONVERGED_HOLD <= t[-1])
-        k = np.flatnonzero(ok)
-        converged_at = float(t[k[0]]) if k.size else None
+        ahead = np.searchsorted(t, t + CONVERGED_HOLD, side="right")
+        for k in np.flatnonzero(ok):
+            x = result.x[k:ahead[k]][:, cols]
+            if np.all(np.abs(x - x[0]) <= CONVERGED_BAND * np.abs(x[0])):
+                converged_at = float(t[k])
+                break
     return {
         "parameters": params,
         "correlation": {"names": est, "matrix": sub.tolist()},

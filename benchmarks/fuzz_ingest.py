@@ -43,6 +43,16 @@ def _lines(text):
     return text.splitlines(keepends=True)
 
 
+def _damage(data: bytes, kind: str, rng: random.Random, most: int) -> bytes:
+    """Flip up to ``most`` random bytes, or cut the file at a random byte."""
+    if kind == "truncate":
+        return data[:rng.randrange(len(data))]
+    b = bytearray(data)
+    for _ in range(rng.randint(1, most)):
+        b[rng.randrange(len(b))] = rng.randrange(256)
+    return bytes(b)
+
+
 def mutate_log(data: bytes, rng: random.Random) -> bytes:
     if not data:
         return data
@@ -51,13 +61,8 @@ def mutate_log(data: bytes, rng: random.Random) -> bytes:
     text = data.decode("utf-8", errors="replace")
     lines = _lines(text)
     body = [i for i, ln in enumerate(lines) if ln.strip() and not ln.startswith("#")]
-    if kind == "flip":
-        b = bytearray(data)
-        for _ in range(rng.randint(1, 20)):
-            b[rng.randrange(len(b))] = rng.randrange(256)
-        return bytes(b)
-    if kind == "truncate":
-        return data[:rng.randrange(len(data))]
+    if kind in ("flip", "truncate"):
+        return _damage(data, kind, rng, 20)
     if kind == "delete" and body:
         for _ in range(rng.randint(1, 50)):
             if len(lines) > 1:
@@ -136,13 +141,8 @@ def mutate_toml(data: bytes, rng: random.Random) -> bytes:
         return b"\xef\xbb\xbf" + data
     elif kind == "utf16":
         return text.encode("utf-16")
-    elif kind == "flip":
-        b = bytearray(data)
-        for _ in range(rng.randint(1, 5)):
-            b[rng.randrange(len(b))] = rng.randrange(256)
-        return bytes(b)
-    elif kind == "truncate":
-        return data[:rng.randrange(len(data))]
+    elif kind in ("flip", "truncate"):
+        return _damage(data, kind, rng, 5)
     return "".join(lines).encode("utf-8")
 
 

@@ -32,10 +32,20 @@ def exit_at_once(signum=None, frame=None):
     os._exit(130)
 
 
+def _unraisable(info):
+    """Python's hook for exceptions it cannot raise (in a finalizer, a ctypes callback such as
+    numba's cache loader): a KeyboardInterrupt there is recorded, not printed as "Exception
+    ignored" with a traceback; anything else goes to the default hook."""
+    if info.exc_type is KeyboardInterrupt:
+        return
+    sys.__unraisablehook__(info)
+
+
 def install():
     """Install the recording handler (main thread only); return the handler it replaced."""
     if threading.current_thread() is not threading.main_thread():
         return None
+    sys.unraisablehook = _unraisable
     return signal.signal(signal.SIGINT, _handler)
 
 
@@ -46,6 +56,8 @@ def restore(previous) -> None:
     if previous is None or threading.current_thread() is not threading.main_thread():
         return
     signal.signal(signal.SIGINT, signal.SIG_IGN if previous is exit_at_once else previous)
+    if previous is not exit_at_once:  # in-process use: Python's own hook again
+        sys.unraisablehook = sys.__unraisablehook__
 
 
 def requested() -> bool:

@@ -126,6 +126,12 @@ def simulate(vehicle: Vehicle, seed: int = 0, rate_hz: float | None = None, trut
         raise UsageError(f"--seed: expected a whole number 0 or more, got {seed!r}")
     scale = {**vehicle.truth, **(truth_scale or {})}
     setup = flight_setup(vehicle, excitation)
+    if vehicle.motor is not None:  # known at once, before a minute of simulated time on the pad
+        weight = (vehicle.mass + vehicle.motor.propellant_mass) * 9.80665 * np.sin(np.radians(vehicle.launch.elevation_deg))
+        if max(vehicle.motor.thrust) <= weight:
+            raise VehicleError(f"the rocket never lifts off: its thrust (at most {max(vehicle.motor.thrust):g} N) does not "
+                               f"overcome its weight along the rail ({weight:.0f} N); check [motor] thrust_curve (N) against "
+                               "mass (kg)", file=vehicle.source)
     truth = ScaledTable(vehicle.aero_table, scale)
     dt = internal_step(rate)
     traj = flight.fly(setup, truth, dt, progress=progress)

@@ -178,12 +178,14 @@ def test_bad_settings_exit_2_with_one_line(tmp_path):
         ("identify", tel, "--tuning", tmp_path / "t.toml", "-o", tmp_path / "i.parquet"):
             f"rocketid: {tmp_path / 't.toml'}: key 'filter.alpha': expected a number > 0 (the sigma points' spread scales with it), got 0",
         ("simulate", "--vehicle", tmp_path / "weak.toml", "-o", tmp_path / "w.parquet"):
-            f"rocketid: {tmp_path / 'weak.toml'}: the rocket never lifts off: its thrust does not overcome its weight along the rail; "
-            "check [motor] thrust_curve (N) against mass (kg)",
+            f"rocketid: {tmp_path / 'weak.toml'}: the rocket never lifts off: its thrust (at most 50 N) does not overcome its weight "
+            "along the rail (124 N); check [motor] thrust_curve (N) against mass (kg)",
     }
     for args, message in cases.items():
         out = run(*args)
-        assert out.returncode == 2 and out.stderr.strip() == message, (args, out.stderr)
+        # the message is the last line (a first run may print a progress line while it compiles)
+        assert out.returncode == 2 and out.stderr.strip().splitlines()[-1] == message, (args, out.stderr)
+        assert "Traceback" not in out.stderr
     assert not any((tmp_path / n).exists() for n in ("s.parquet", "i.parquet", "w.parquet"))
 
 

@@ -44,6 +44,13 @@ class FilterSettings:
     divergence_nis: float = 25.0  # mean NIS per channel over nis_window that counts as diverged
     divergence_time: float = 2.0  # s it must last
     nis_window: float = 2.0  # s over which the divergence watch averages the NIS
+    # Adaptive measurement noise (variational Bayes, Särkkä and Nummenmaa 2009, one
+    # inverse-gamma variance per channel): the noise forgets its past with this time constant
+    # (s; 0 keeps R constant, as the paper does), is never taken under the given R, and is
+    # refined this many times per update.
+    adapt_time: float = 10.0
+    adapt_iterations: float = 3.0
+    drop_time: float = 2.0  # s a channel's adapted noise may stay above its ceiling before it is dropped
     elevator_hold: str = "mean"  # the elevator held over an interval: "mean" of its two end samples, or "start"
 
 
@@ -79,6 +86,8 @@ class FilterResult:
     diverged_at: float | None = None
     diverged_why: str = ""
     P_history: np.ndarray | None = None  # (K, n, n) posterior covariances, kept for the smoother
+    noise_std: np.ndarray | None = None  # (K, m) the adapted measurement noise, one sigma, after each step
+    dropped: dict = field(default_factory=dict)  # channel -> time (s) from which it was dropped
 
 
 # --- the records the compiled loop reads ------------------------------------------------------
@@ -94,6 +103,9 @@ class LoopConfig(NamedTuple):
     divergence_nis: float
     divergence_time: float  # s
     nis_window: float  # s
+    adapt_time: float  # s, 0: constant R
+    adapt_iterations: int
+    drop_time: float  # s
 
 
 class Readings(NamedTuple):
@@ -111,7 +123,8 @@ class Noise(NamedTuple):
     """Process noise per second, measurement variances and the sigma-point weights."""
 
     Q_rate: np.ndarray  # (n, n)
-    R_diag: np.ndarray  # (m,)
+    R_diag: np.ndarray  # (m,) the given variances: the adapted noise's floor
+    R_ceiling: np.ndarray  # (m,) variances above which a channel's readings are not readings
     wm: np.ndarray  # (2n+1,)
     wc: np.ndarray  # (2n+1,)
 
@@ -127,6 +140,7 @@ class Outputs(NamedTuple):
     rejected: np.ndarray  # (m,) readings rejected by the gate, per channel
     P_history: np.ndarray  # (K, n, n), or (0, n, n) when not kept
     repair_log: np.ndarray  # (_MAX_REPAIRS, 3): step, kind, amount
+    noise_std: np.ndarray  # (K, m) adapted measurement noise, one sigma
 
 
 class Carry(NamedTuple):
@@ -136,16 +150,20 @@ class Carry(NamedTuple):
     P: np.ndarray  # (n, n)
     rejected_since: np.ndarray  # (m,) time each channel left the gate, NaN while in it
     counters: np.ndarray  # [repairs made, NIS window's first step, time the NIS went high (NaN), step reached]
+    vb_alpha: np.ndarray  # (m,) the adapted noise's inverse-gamma shape
+    vb_beta: np.ndarray  # (m,) and scale: the variance is beta / alpha
+    ceiling_since: np.ndarray  # (m,) time the adapted noise went over its ceiling, NaN while under
+    dropped_at: np.ndarray  # (m,) time from which a channel is dropped, NaN while in use
 
 
 # Why a compiled run stopped early.
-_OK, _BROKE_DOWN, _NON_FINITE, _DIVERGED = 0, 1, 2, 3
+_OK, _BROKE_DOWN, _NON_FINITE, _DIVERGED, _NO_CHANNELS = 0, 1, 2, 3, 4
 _MAX_REPAIRS = 10000  # repairs recorded in full; more are counted
 _REPAIRS, _NIS_START, _HIGH_SINCE, _STEP = 0, 1, 2, 3  # Carry.counters
 
 
 def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag, settings: FilterSettings, progress=None,
-        keep_covariance=False, manoeuvre=None):
+        keep_covariance=False, manoeuvre=None, R_ceiling=None):
     """Filter the readings ``Z`` (K, m; NaN = missing) taken at times ``t`` (K,).
 
     ``elevator`` and ``mass`` are (K,); over the interval from sample k to k+1 the mass at its
@@ -153,6 +171,8 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     the measurements at step k see the elevator at k. ``Q_rate`` (n, n) is the
     process noise per second (Q = Q_rate dt); ``R_diag`` (m,) the measurement variances.
     ``keep_covariance`` stores every posterior P for the smoother (K n² floats).
+    ``R_ceiling`` (m,): a channel whose adapted noise stays above it for
+    ``settings.drop_time`` is dropped from then on (None: never).
     ``manoeuvre`` (K,) marks the steps at which the vehicle was commanded to manoeuvre (the
     elevator moved beyond its noise): there several channels out of the gate at once are the
     vehicle and are taken; elsewhere they are coincident spikes and are rejected. None: nowhere.
@@ -165,16 +185,23 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
     cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
                      float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
-                     float(settings.nis_window))
+                     float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
+                     float(settings.drop_time))
     t = np.ascontiguousarray(t, dtype=float)
     f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
     readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
                         np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
-    noise = Noise(f64(Q_rate), f64(R_diag), w.wm, w.wc)
+    ceiling = np.full(m, np.inf) if R_ceiling is None else f64(R_ceiling)
+    noise = Noise(f64(Q_rate), f64(R_diag), ceiling, w.wm, w.wc)
     out = Outputs(np.full((K, n), np.nan), np.full((K, n), np.nan), np.full((K, m), np.nan), np.full((K, m), np.nan),
                   np.full(K, np.nan), np.zeros(m, dtype=np.int64), np.empty((K if keep_covariance else 0, n, n)),
-                  np.zeros((_MAX_REPAIRS, 3)))
-    carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]))
+                  np.zeros((_MAX_REPAIRS, 3)), np.full((K, m), np.nan))
+    # The adapted noise starts at the given R with the weight of two readings (alpha = 1, as
+    # Särkkä and Nummenmaa start it): the first innovations, where the model's error shows
+    # most, move it at once; it then settles to a forgetting time's worth of readings.
+    a0 = 1.0
+    carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]),
+                  np.full(m, a0), a0 * f64(R_diag), np.full(m, np.nan), np.full(m, np.nan))
     model = idmodels.model_record(layout, airframe)
     reads = idmodels.channel_record(layout, channels)
     status, value, why = _OK, 0.0, ""
@@ -195,7 +222,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
         repairs.append(f"... and {n_repairs - _MAX_REPAIRS} more repairs")
     result = FilterResult(t, out.x, out.std, carry.P, out.innov, out.innov_std, out.nis,
                           {c: int(out.rejected[j]) for j, c in enumerate(channels)}, repairs,
-                          P_history=out.P_history if keep_covariance else None)
+                          P_history=out.P_history if keep_covariance else None, noise_std=out.noise_std,
+                          dropped={c: float(carry.dropped_at[j]) for j, c in enumerate(channels)
+                                   if np.isfinite(carry.dropped_at[j])})
     k_stop = int(carry.counters[_STEP])
     if status == _BROKE_DOWN:
         result.diverged_at = float(t[k_stop])
@@ -205,9 +234,28 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
         result.diverged_at, result.diverged_why = float(t[k_stop]), "the state became non-finite"
     elif status == _DIVERGED:
         result.diverged_at = float(carry.counters[_HIGH_SINCE])
+        grew = _grown_channels(out, channels, t, result.diverged_at, t[k_stop], settings.divergence_nis)
         result.diverged_why = (f"the innovations stayed {value:.0f} times their expected size for "
-                               f"{settings.divergence_time:g} s")
+                               f"{settings.divergence_time:g} s" + (f" ({grew})" if grew else ""))
+    elif status == _NO_CHANNELS:
+        result.diverged_at = float(t[k_stop])
+        result.diverged_why = ("no consistent channel remains: " +
+                               ", ".join(f"{c} was dropped at t = {result.dropped[c]:.2f} s" for c in result.dropped) +
+                               ", each because its innovations grew past what a working sensor gives")
     return result
+
+
+def _grown_channels(out, channels, t, t0, t1, level):
+    """Name the channels whose normalised innovations squared averaged over ``level`` from t0 to t1."""
+    sel = (t >= t0) & (t <= t1)
+    parts = []
+    for j, c in enumerate(channels):
+        r = out.innov[sel, j] / out.innov_std[sel, j]
+        r = r[np.isfinite(r)]
+        if r.size and float(np.mean(r**2)) > level:
+            first = t[sel][np.flatnonzero(np.isfinite(out.innov[sel, j]))[0]]
+            parts.append(f"{c}: {np.sqrt(np.mean(r**2)):.0f} sigma from t = {first:.2f} s")
+    return "; ".join(parts)
 
 
 CHUNK = 200  # steps per compiled call between progress reports
@@ -246,10 +294,17 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     t, Z = readings.t, readings.Z
     x, P = carry.x, carry.P
     m = Z.shape[1]
+    if cfg.adapt_time > 0.0 and k > 0:  # the noise parameters' prediction: forget the past
+        rho = np.exp(-(t[k] - t[k - 1]) / cfg.adapt_time)
+        for j in range(m):
+            carry.vb_alpha[j] *= rho
+            carry.vb_beta[j] *= rho
+    for j in range(m):
+        out.noise_std[k, j] = np.sqrt(_noise_var(carry, noise, j))
     sel = np.empty(m, dtype=np.int64)
     n_sel = 0
     for j in range(m):
-        if np.isfinite(Z[k, j]):
+        if np.isfinite(Z[k, j]) and not np.isfinite(carry.dropped_at[j]):
             sel[n_sel] = j
             n_sel += 1
     if n_sel == 0:
@@ -276,7 +331,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
         R = np.zeros((n_sel, n_sel))
         for a in range(n_sel):
             z[a] = Z[k, idx[a]]
-            R[a, a] = noise.R_diag[idx[a]]
+            R[a, a] = _noise_var(carry, noise, idx[a])
         xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
         n_out = 0
         if gating > 0.0:
@@ -285,12 +340,14 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                 if out_now[idx[a]] and not exempt[idx[a]]:
                     n_out += 1
         if n_out == 0 or (n_out > 1 and readings.manoeuvre[k]):
-            x[:] = xu
-            P[:, :] = Pu
             for a in range(n_sel):
                 out.innov[k, idx[a]] = y[a]
                 out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
             out.nis[k] = q / n_sel
+            if cfg.adapt_time > 0.0:
+                xu, Pu = _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out)
+            x[:] = xu
+            P[:, :] = Pu
             done = True
         else:
             # one channel out, or several without a commanded manoeuvre: a spike, coincident
@@ -319,6 +376,50 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
             if not np.isfinite(carry.rejected_since[j]):
                 carry.rejected_since[j] = t[k]
     return _OK
+
+
+@kernel
+def _noise_var(carry, noise, j):
+    """Channel j's measurement variance now: the adapted one, never under the given R."""
+    return max(carry.vb_beta[j] / carry.vb_alpha[j], noise.R_diag[j])
+
+
+@kernel
+def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out):
+    """The variational-Bayes measurement update (Särkkä and Nummenmaa 2009, diagonal R): each
+    channel read gains half a sample of shape, and its scale takes half the posterior residual
+    squared plus half the posterior's spread in that reading; R and the update are refined
+    cfg.adapt_iterations times from the same sigma points. A channel whose adapted noise stays
+    above its ceiling for cfg.drop_time is dropped from the time it went over. Return (x, P)."""
+    n_sel = idx.size
+    beta_prior = np.empty(n_sel)
+    for a in range(n_sel):
+        j = idx[a]
+        carry.vb_alpha[j] += 0.5
+        beta_prior[a] = carry.vb_beta[j]
+    for _ in range(cfg.adapt_iterations):
+        C = S - R  # the predicted readings' covariance without the noise
+        Sinv_y = np.linalg.solve(S, y)
+        Sinv_C = np.linalg.solve(S, C)
+        resid = y - C @ Sinv_y  # the reading minus its posterior prediction (linearised)
+        spread = C - C @ Sinv_C
+        for a in range(n_sel):
+            j = idx[a]
+            carry.vb_beta[j] = beta_prior[a] + 0.5 * resid[a] ** 2 + 0.5 * max(spread[a, a], 0.0)
+            R[a, a] = _noise_var(carry, noise, j)
+        xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+    for a in range(n_sel):
+        j = idx[a]
+        var = _noise_var(carry, noise, j)
+        out.noise_std[k, j] = np.sqrt(var)
+        if var > noise.R_ceiling[j]:
+            if not np.isfinite(carry.ceiling_since[j]):
+                carry.ceiling_since[j] = t[k]
+            elif t[k] - carry.ceiling_since[j] >= cfg.drop_time:
+                carry.dropped_at[j] = carry.ceiling_since[j]
+        else:
+            carry.ceiling_since[j] = np.nan
+    return xu, Pu
 
 
 @kernel
@@ -378,4 +479,6 @@ def _run_steps(k0, k1, readings, reads, model, noise, cfg, carry, out):
         mean_nis = divergence_watch_k(k, t, out.nis, carry.counters, cfg)
         if mean_nis > 0.0:
             return _DIVERGED, mean_nis
+        if np.isfinite(carry.dropped_at).all():
+            return _NO_CHANNELS, 0.0
     return _OK, 0.0

@@ -60,6 +60,13 @@ BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s
 # and pressure-port error, not white noise, so its floor is half a metre.
 NOISE_FLOOR = {"accel_x": 0.005, "accel_y": 0.005, "altitude": 0.5, "velocity": 0.02, "pitch_rate": 1e-4, "pitch": 1e-4,
                "alpha": 1e-4, "elevator": 1e-5}
+NOISE_SPAN = 1.0  # s: the barometer's noise is its wander about a local quadratic over this span
+
+# Ceilings of the adapted measurement noise (one sigma): past them a channel's readings say
+# nothing a working sensor in a coast would (a barometer 50 m out, an accelerometer 0.5 g),
+# and a channel that stays past its ceiling for the filter's drop_time is dropped.
+NOISE_CEILING = {"accel_x": 5.0, "accel_y": 5.0, "altitude": 50.0, "velocity": 30.0, "pitch_rate": 0.2, "pitch": 0.2,
+                 "alpha": 0.1}
 
 # --- the pad ----------------------------------------------------------------------------------
 PAD_CLEAR = 0.05  # s before liftoff after which a sample no longer counts as on the pad
@@ -96,6 +103,13 @@ DELAY_WALK = 1e-4  # s per sqrt(s): the delay is the sensor's, and steady
 DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag of more than this many sigmas
 
 # --- the result -------------------------------------------------------------------------------
+# Guards: a result past one of these is refused (stages/idguards.py).
+CD_MAX = 3.0  # a drag coefficient above this is no rocket's (a flat plate's is 1.2; open air brakes double a body's)
+GUARD_Q_FRACTION = 0.2  # the drag coefficient is judged where the dynamic pressure is at least this fraction of its peak
+# A bias past these (one sensor's offset after its pad calibration) is a wrong offset, unit or
+# sign, or a model that does not fit: MEMS accelerometers hold 0.5 m/s², gyros 3 deg/s.
+BIAS_LIMIT = {"accel_x": 0.5, "accel_y": 0.5, "pitch_rate": 0.05}
+CLIMB_CHECK = (0.5, 50.0)  # the filter's climb may differ from the barometer's by this fraction of it plus m/s
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
 CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
 CONVERGED_HOLD = 2.0  # over this many seconds

@@ -14,7 +14,58 @@ def mad_noise(y, floor: float) -> float:
     d2 = np.diff(y[np.isfinite(y)], 2)
     if d2.size < 5:
         return floor
-    return max(MAD_TO_SIGMA * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0), floor)
+    mad = float(np.median(np.abs(d2 - np.median(d2))))
+    if mad == 0.0:
+        # Quantised readings: most second differences are exactly zero and the MAD says
+        # nothing; the RMS of the differences within their 1-99 % range does.
+        lo, hi = np.percentile(d2, [1.0, 99.0])
+        inner = d2[(d2 >= lo) & (d2 <= hi)]
+        return max(float(np.sqrt(np.mean(inner**2))) / np.sqrt(6.0), floor)
+    return max(MAD_TO_SIGMA * mad / np.sqrt(6.0), floor)
+
+
+def fit_noise(t, y, span: float, floor: float) -> float:
+    """Return the noise of readings ``y`` as the filter must weigh each of them: their sigma
+    about a local quadratic over ``span`` seconds (a Savitzky-Golay smoothing, robust:
+    MAD_TO_SIGMA MAD of the residual), times the square root of the residual's correlation
+    length in samples (an error that persists over n samples carries one sample's information,
+    not n), and at least ``floor`` and the white-noise sigma of :func:`mad_noise`. A filtered
+    barometer is smooth from sample to sample yet wanders by metres over a fraction of a second
+    (the pressure port near Mach 1, the logger's running median); white noise has a correlation
+    length of one sample and is unchanged."""
+    good = np.isfinite(y)
+    t, y = np.asarray(t, dtype=float)[good], np.asarray(y, dtype=float)[good]
+    white = mad_noise(y, floor)
+    if t.size < 10:
+        return white
+    n = int(round(span / float(np.median(np.diff(t)))))
+    half = max(2, n // 2)
+    if y.size < 2 * half + 1 + 5:
+        return white
+    # least-squares quadratic's value at the centre of a (2 half + 1)-sample window
+    x = np.arange(-half, half + 1, dtype=float)
+    A = np.vander(x, 3, increasing=True)
+    coef = np.linalg.pinv(A)[0]
+    smooth = np.convolve(y, coef[::-1], mode="valid")
+    resid = y[half:-half] - smooth
+    spread = MAD_TO_SIGMA * float(np.median(np.abs(resid - np.median(resid))))
+    return max(white, spread * np.sqrt(correlation_length(resid, 2 * half + 1)), floor)
+
+
+def correlation_length(r, cap: int) -> float:
+    """Return the integrated autocorrelation length of ``r`` in samples, 1 + 2 sum rho(lag)
+    over the lags until rho falls under 0.05, at most ``cap``; 1 for white noise."""
+    r = r - np.mean(r)
+    var = float(np.dot(r, r))
+    if var == 0.0:
+        return 1.0
+    total = 1.0
+    for lag in range(1, min(int(cap), r.size - 1)):
+        rho = float(np.dot(r[:-lag], r[lag:])) / var
+        if rho < 0.05:
+            break
+        total += 2.0 * rho
+    return min(total, float(cap))
 
 
 def robust_mean(x, limit: float = ROBUST_SIGMAS):

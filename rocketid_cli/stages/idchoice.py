@@ -14,7 +14,7 @@ from ..core.atmosphere import isa
 from ..core.rules import (BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR,
                           CORRELATION_Q, MIN_WINDOW, SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN,
                           TRANSIENT_SEARCH)
-from ..errors import InputError, UsageError
+from ..errors import InputError, UsageError, WorkFailed
 
 
 @dataclass(frozen=True)
@@ -59,8 +59,9 @@ class ModelChoice:
 
 def detect_window(flight, start=None, end=None) -> Window:
     """Return the unpowered segment: from BURNOUT_MARGIN after burnout (past a barometer
-    transient there) to the end of useful data (an ejection shock, the speed falling under
-    SLOW_SPEED, or the log's end); ``start`` and ``end`` (s) override."""
+    transient there) to the end of useful data (the accelerometer's last reading, an ejection
+    shock, the speed falling under SLOW_SPEED, or the log's end, whichever comes
+    first); ``start`` and ``end`` (s) override."""
     t, ax, h = flight.time, flight.channels["accel_x"], flight.channels["altitude"]
     reasons = []
     burnout = None
@@ -88,6 +89,15 @@ def detect_window(flight, start=None, end=None) -> Window:
     if end is None:
         end, why = float(t[-1]), "end of the log"
         apogee_t = float(t[int(np.nanargmax(h))])
+        seen = np.flatnonzero(np.isfinite(ax))
+        if seen.size and t[seen[-1]] < start + MIN_WINDOW:
+            raise WorkFailed(f"accel_x's last reading is at {t[seen[-1]]:.2f} s, before the coast's window could hold "
+                             f"{MIN_WINDOW:g} s (from {start:.2f} s): the coast has no axial accelerometer, and the drag "
+                             "is identified from it (identification from the altitude alone is not supported); no output "
+                             "written", file=flight.path, column="accel_x")
+        if seen.size and t[seen[-1]] < end:
+            # the accelerometer stops (a logger that stops or zeroes it in its recovery state)
+            end, why = float(t[seen[-1]]), f"the last accel_x reading at {t[seen[-1]]:.2f} s"
         # An ejection charge: a shock above CHUTE_LOAD from shortly before the barometric apogee
         # on (the charge's own pressure pulse can move the barometer's maximum after it).
         chute = np.flatnonzero((t > max(start + CHUTE_AFTER_START, apogee_t - CHUTE_BEFORE_APOGEE)) & (np.abs(ax) > CHUTE_LOAD))

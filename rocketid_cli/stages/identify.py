@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from ..errors import UsageError
 from ..tables import input_record, refuse_overwrite, write_table
-from . import idpasses, idplan, idread, idresult
+from . import idguards, idpasses, idplan, idread, idresult
 from .common import resolve_vehicle
 from .idresult import IdentifyResult
 from .idtuning import load_tuning
@@ -35,7 +35,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         outcome, comparison = idpasses.run(plan, plan.candidates[0], progress), None
     settings = {**options._asdict(), "vehicle": None if vehicle_path is None else str(vehicle_path),
                 "tuning": None if tuning_path is None else str(tuning_path)}
-    return idresult.build(plan, outcome, comparison, vehicle.to_metadata(), settings), vehicle_inputs
+    result = idresult.build(plan, outcome, comparison, vehicle.to_metadata(), settings)
+    idguards.check(plan, result)
+    return result, vehicle_inputs
 
 
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,

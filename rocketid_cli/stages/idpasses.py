@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import filter as ukf_filter, idmodels, smoother
-from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT
+from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT, NOISE_CEILING
 from ..errors import WorkFailed
 from .idplan import FIRST_PASS, REMOVED, Bias
 
@@ -133,7 +133,8 @@ def compare(plan, progress=None) -> tuple[Outcome, Comparison]:
 def _filter(plan, layout, x0, sig0, q, Z, keep_covariance, progress):
     result = ukf_filter.run(layout, plan.airframe, plan.t, Z, list(plan.channels), plan.elevator, plan.mass, x0,
                             np.diag(sig0**2), np.diag(np.square(q)), plan.R_diag, plan.settings, progress,
-                            keep_covariance=keep_covariance, manoeuvre=plan.moved)
+                            keep_covariance=keep_covariance, manoeuvre=plan.moved,
+                            R_ceiling=np.array([NOISE_CEILING[c] ** 2 for c in plan.channels]))
     if result.diverged_at is not None:
         hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
         if plan.fast_elevator:

@@ -26,10 +26,10 @@ from ..core.atmosphere import isa
 from ..core.boost import BoostFit, fit_boost
 from ..core.filter import FilterSettings
 from ..core.initial import initial_state, pad_biases
-from ..core.rules import (BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
-                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, PARAM_WALK,
+from ..core.rules import (BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAGS, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
+                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, NOISE_SPAN, PARAM_WALK,
                           PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
-from ..core.stats import mad_noise
+from ..core.stats import fit_noise, mad_noise
 from ..errors import UsageError
 from .common import fill_gaps
 from .idchoice import ModelChoice, Window, choose_model, detect_window, table_priors
@@ -147,13 +147,20 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     mass = np.where(np.isfinite(mass), mass, vehicle.mass)
     channels = tuple(c for c in MEASURED if win.has(c) and (not drag or c in ("accel_x", "altitude", "velocity")))
     noise = {c: Noise(float(tuning["noise"][c]), UNITS[c], "tuning") if c in tuning.get("noise", {})
-             else Noise(mad_noise(win.channels[c], NOISE_FLOOR[c]), UNITS[c], "estimated") for c in channels}
+             else Noise(_estimated_noise(c, t, win.channels[c]), UNITS[c], "estimated") for c in channels}
     biases = _biases(flight, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     boost = _boost(flight, window, vehicle)
-    h0_site = float(np.nanmedian(win.channels["altitude"][:INITIAL_SAMPLES]))
+    h_win = win.channels["altitude"]
+    h0_site = float(np.median(h_win[np.isfinite(h_win)][:INITIAL_SAMPLES]))
     readings = dict(win.channels)
     shift = None
-    if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN \
+    early_warnings = []
+    at_limit = boost is not None and boost.delay >= BOOST_LAGS[-1] - 1e-9
+    if at_limit and options.estimate_bias is not False:
+        early_warnings.append(f"the barometer's delay fitted to the boost reached the search's limit ({BOOST_LAGS[-1]:.2f} s): "
+                              "it is no measured delay (the barometer and the accelerometer disagree in the boost), so it "
+                              "was not applied")
+    if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN and not at_limit \
             and boost.rms < BOOST_LAG_FIT * boost.rms_no_delay:
         # A barometer that lags shows the boost late: the boost fit's delay explains the climb
         # far better than none, so the altitude readings are moved back by it.
@@ -177,7 +184,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has_elevator or m == "drag" or not p.endswith("delta_e"))
               for m in models}
     priors = {m: {p: _prior(p, tuning, table, mach0) for p in params[m]} for m in models}
-    warnings = []
+    warnings = early_warnings
     elevator = fill_gaps(t, win.channels["elevator"]) if has_elevator else np.zeros(t.size)
     reversals = inputs.elevator_reversals(win.channels["elevator"]) if has_elevator else 0.0
     elevator_record = {"smoothing": "off"}
@@ -207,6 +214,15 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
                 elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options)
+
+
+def _estimated_noise(channel, t, y) -> float:
+    """A channel's noise from the window's readings: the barometer's by its wander about a
+    local fit over NOISE_SPAN (a lagging, filtered barometer wanders more than its sample
+    noise), every other channel's by its white noise."""
+    if channel == "altitude":
+        return fit_noise(t, y, NOISE_SPAN, NOISE_FLOOR[channel])
+    return mad_noise(y, NOISE_FLOOR[channel])
 
 
 def _biases(flight, channels, drag, noise, vehicle, tuning, estimate_bias) -> dict:

@@ -12,9 +12,10 @@ import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
-from ..core.rules import CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
+from ..core.rules import NOISE_CEILING, CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
 from .idpasses import fast_elevator_text
 from .idplan import REMOVED
+from .idread import UNITS
 
 
 @dataclass
@@ -37,6 +38,10 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     for ch, count in result.rejected.items():
         if count:
             warnings.append(f"{count} {ch} readings failed the {fs.gate:g}-sigma innovation gate and were not used")
+    for ch, when in result.dropped.items():
+        warnings.append(f"{ch} was dropped from t = {when:.2f} s: its innovations stayed past what a working sensor gives "
+                        f"(its adapted noise over {NOISE_CEILING[ch]:g} {UNITS[ch]} for {fs.drop_time:g} s); the rest of the "
+                        "window uses the other channels")
     if result.repairs:
         warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
     columns_ = columns(layout, result, t, plan.elevator, plan.mass, plan.airframe, plan.channels)
@@ -80,6 +85,11 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
             "initial_std": dict(zip(layout.names, outcome.sig0.tolist())),
         },
         "smoothed": smoothed_,
+        "adapted_noise": {c: {"final_sigma": float(result.noise_std[-1, j]), "max_sigma": float(np.nanmax(result.noise_std[:, j])),
+                              "given_sigma": plan.noise[c].sigma, "unit": UNITS[c]}
+                          for j, c in enumerate(plan.channels)} if result.noise_std is not None else None,
+        "adapt_time_s": fs.adapt_time,
+        "dropped_channels": result.dropped,
         "gate_rejections": result.rejected,
         "covariance_repairs": len(result.repairs),
         "warnings": warnings,

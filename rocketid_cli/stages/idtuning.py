@@ -13,13 +13,14 @@ from .idread import MEASURED
 # The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
 TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
                    "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "nis_window",
-                              "elevator_hold", "elevator_smoothing", "elevator_lag"),
+                              "adapt_time", "adapt_iterations", "drop_time", "elevator_hold", "elevator_smoothing", "elevator_lag"),
                    "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
 
 
 # Keys that must be above zero, and why.
 POSITIVE = {("filter", "alpha"): "the sigma points' spread scales with it", ("filter", "max_substep"): "the step of the integrator",
-            ("filter", "nis_window"): "the span the divergence watch averages over"}
+            ("filter", "nis_window"): "the span the divergence watch averages over",
+            ("filter", "drop_time"): "how long a channel's noise may stay over its ceiling"}
 
 
 def load_tuning(path) -> dict:

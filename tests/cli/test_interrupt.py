@@ -12,7 +12,6 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import pytest
 
 SCRIPT = str(Path(sys.executable).parent / "rocketid")
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"

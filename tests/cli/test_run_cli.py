@@ -31,14 +31,15 @@ def test_run_a_pattern_that_matches_nothing_is_refused(tmp_path):
 
 
 def test_a_failed_run_leaves_nothing_new_and_keeps_an_earlier_run(tmp_path):
-    # Altitude in feet mapped as metres: ingest succeeds, identify diverges (exit 1). Into a new
+    # Altitude in feet mapped as metres: ingest succeeds, identify refuses it (exit 1: its climb
+    # is not the barometer's). Into a new
     # folder nothing is left; into the folder of an earlier good run, its outputs stay as they were.
     sample = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
     bad_map = tmp_path / "bad.toml"
     bad_map.write_text((sample / "map.toml").read_text().replace('unit = "ft"\n', 'unit = "m"\n', 1))
     args = [SCRIPT, "run", str(sample / "flight.csv"), "--vehicle", str(sample / "vehicle.toml"), "-q"]
     r = subprocess.run(args + ["--map", str(bad_map), "--out-dir", str(tmp_path / "new")], capture_output=True, text=True)
-    assert r.returncode == 1 and "the filter diverged" in r.stderr, r.stderr
+    assert r.returncode == 1 and "where the barometer climbs" in r.stderr, r.stderr
     assert not (tmp_path / "new").exists()
     good = tmp_path / "good"
     assert subprocess.run(args + ["--out-dir", str(good)], capture_output=True, text=True).returncode == 0

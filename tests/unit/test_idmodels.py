@@ -74,7 +74,7 @@ def test_filter_matches_filterpy_on_the_identification_model():
     P0 = np.diag(np.concatenate([[3, 1, 0.02, 0.03, 0.02], 0.3 * np.abs(P_TRUE)]) ** 2)
     Q = np.diag(np.concatenate([[0.1, 0.1, 0.002, 0.007, 0.05], 0.01 * np.abs(P_TRUE)]) ** 2)
     R = np.array([0.05, 0.05, 1.0, 0.3, 0.002, 0.002]) ** 2
-    settings = ukf_filter.FilterSettings(alpha=1.0, beta=2.0, kappa=0.0, gate=0.0, divergence_nis=1e12)
+    settings = ukf_filter.FilterSettings(alpha=1.0, beta=2.0, kappa=0.0, gate=0.0, divergence_nis=1e12, adapt_time=0.0)
     t = np.arange(steps) * dt
     ours = ukf_filter.run(layout, AIRFRAME, t, Z, channels, elevator, np.full(steps, 12.0), x0, P0, Q, R, settings)
 

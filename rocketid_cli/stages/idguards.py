@@ -1,0 +1,92 @@
+"""Guards on identify's result: what a flight-test engineer would reject is refused (exit 1)
+with the reason, instead of written.
+
+- a drag coefficient at or under zero, or above any rocket's, where the dynamic pressure is high
+  enough for the drag to show;
+- a speed at the window's start that the barometer's climb does not allow (a start state fooled
+  by a bad channel or a misdetected liftoff);
+- a sensor bias beyond what a sensor of its class shows (BIAS_LIMIT, or two steps of a coarse
+  channel's resolution): the channel's offset, unit or sign is wrong, or the model does not
+  fit and the bias took up the difference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.rules import BIAS_LIMIT, CD_MAX, CLIMB_CHECK, GUARD_Q_FRACTION, INITIAL_FIT
+from ..errors import WorkFailed
+
+_UNITS = {"accel_x": "m/s²", "accel_y": "m/s²", "pitch_rate": "rad/s"}
+
+
+def check(plan, result) -> None:
+    """Raise WorkFailed if the identification ``result`` (an IdentifyResult of ``plan``) is one
+    an engineer would reject (module docstring)."""
+    cols, meta = result.columns, result.metadata
+    _check_drag(plan, cols)
+    cd0 = meta["parameters"].get("cd0")
+    if cd0 is not None and not 0.0 < cd0["value"] <= CD_MAX:
+        raise WorkFailed(f"the drag coefficient's final estimate came out {cd0['value']:.3g} ± {cd0['std']:.2g} at the window's end "
+                         f"({plan.t[-1]:.2f} s), {'at or under zero' if cd0['value'] <= 0 else f'above {CD_MAX:g}'}: the end of "
+                         "the window does not carry the drag (too slow, or the channels disagree there); end it earlier "
+                         "with --end; no output written", file=plan.source)
+    _check_climb(plan, cols)
+    for ch, b in meta["biases"].items():
+        limit = BIAS_LIMIT.get(ch)
+        if limit is not None and ch in plan.channels:
+            # a coarse sensor's offset is a step or two of its resolution
+            limit = max(limit, 2.0 * quantum(plan.Z[:, plan.channels.index(ch)]))
+        if limit is not None and abs(b["value"]) > limit:
+            how = "estimated in flight" if b["source"] == "estimated in flight" else b["source"]
+            raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({how}), beyond the {limit:g} {_UNITS[ch]} "
+                             f"a sensor of its class shows: the channel's offset, unit or sign is wrong, or the model does not "
+                             f"fit this flight and the bias took up the difference; no output written (if the offset is real, "
+                             f"give it in the column map's offset)", file=plan.source)
+
+
+def quantum(y) -> float:
+    """The readings' resolution: the most common non-zero step between successive readings
+    (0 for a channel that is not quantised)."""
+    d = np.abs(np.diff(y[np.isfinite(y)]))
+    d = d[d > 0]
+    if d.size < 10:
+        return 0.0
+    values, counts = np.unique(np.round(d, 9), return_counts=True)
+    step = float(values[np.argmax(counts)])
+    return step if counts.max() >= 0.2 * d.size else 0.0
+
+
+def _check_drag(plan, cols):
+    t, cd = plan.t, cols["cd"]
+    rho_v2 = np.square(cols["velocity"])  # the dynamic pressure's shape (the density changes less)
+    strong = np.isfinite(cd) & (rho_v2 >= GUARD_Q_FRACTION * np.nanmax(rho_v2))
+    if not strong.any():
+        return
+    med = float(np.median(cd[strong]))
+    bad = strong & ((cd <= 0.0) | (cd > CD_MAX))
+    if med <= 0.0 or med > CD_MAX or bad.mean() > 0.25:
+        k = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.flatnonzero(strong)[0])
+        what = "at or under zero, which is no drag at all" if cd[k] <= 0.0 else f"above {CD_MAX:g}, more than any rocket's"
+        raise WorkFailed(f"the drag coefficient came out {cd[k]:.3g} at t = {t[k]:.2f} s (median {med:.3g} where the dynamic "
+                         f"pressure is over {100 * GUARD_Q_FRACTION:.0f} % of its peak), {what}: check accel_x's sign, unit and "
+                         "offset, the vehicle's mass and reference area; no output written", file=plan.source)
+
+
+def _check_climb(plan, cols):
+    """The filter's climb rate over the window's first INITIAL_FIT s against the barometer's."""
+    if "altitude" not in plan.channels:
+        return
+    h = plan.Z[:, plan.channels.index("altitude")]
+    first = (plan.t <= plan.t[0] + INITIAL_FIT) & np.isfinite(h)
+    if first.sum() < 3:
+        return
+    baro = float(np.polyfit(plan.t[first], h[first], 1)[0])
+    v, gamma = cols["velocity"][first], cols["flight_path"][first]
+    climb = float(np.mean(v * np.sin(gamma)))
+    ratio, margin = CLIMB_CHECK
+    if abs(climb - baro) > ratio * abs(baro) + margin:
+        raise WorkFailed(f"the speed at the window's start came out {cols['velocity'][0]:.0f} m/s (Mach {cols['mach'][0]:.2f}), a "
+                         f"climb of {climb:.0f} m/s over its first {INITIAL_FIT:g} s, where the barometer climbs {baro:.0f} m/s: "
+                         "the start state is not this flight's (check the altitude's and accel_x's units, liftoff and burnout in "
+                         "the ingest summary, or give --start); no output written", file=plan.source)

@@ -8,6 +8,10 @@ A map is TOML with one ``[columns.<canonical>]`` table per canonical telemetry c
     scale = 1.0                # optional: value = scale * raw + offset, in the log's unit,
     offset = 0.0               #   before the conversion to SI
 
+A channel logged on a time base of its own (a logger that writes two series side by side)
+names that column: ``time = "Accel time (s)"``, with ``time_unit`` (default ``"s"``); the
+channels are merged onto the union of the times, each missing where it was not sampled.
+
 ``altitude`` may be mapped from a pressure column (a pressure unit): it is then converted
 through the standard atmosphere relative to the pad pressure before liftoff.
 """
@@ -51,6 +55,8 @@ class ColumnSpec:
     offset: float
     factor: float  # to SI (Pa for a pressure-mapped altitude)
     pressure: bool = False  # altitude given as pressure
+    time: str | None = None  # the log column of this channel's own times (a log with two time bases)
+    time_factor: float = 1.0  # that column's unit to s
 
     def describe(self) -> str:
         """Return the log column(s) behind this channel, for messages."""
@@ -138,8 +144,9 @@ def parse_map(text: str, source: str) -> ColumnMap:
         if not isinstance(table, dict):
             raise InputError(f"[columns.{canonical}] must be a table with name and unit", file=source)
         for key in table:
-            if key not in ("name", "names", "weights", "unit", "scale", "offset"):
-                raise InputError(f"unknown key '{key}' in [columns.{canonical}]; expected name or names/weights, unit, scale, offset", file=source)
+            if key not in ("name", "names", "weights", "unit", "scale", "offset", "time", "time_unit"):
+                raise InputError(f"unknown key '{key}' in [columns.{canonical}]; expected name or names/weights, unit, scale, "
+                                 "offset, time, time_unit", file=source)
         if ("name" in table) == ("names" in table):
             raise InputError(f"[columns.{canonical}] needs exactly one of 'name' or 'names'", file=source)
         if "name" in table:
@@ -159,6 +166,17 @@ def parse_map(text: str, source: str) -> ColumnMap:
         if not isinstance(unit, str):
             raise InputError(f"[columns.{canonical}] needs a 'unit' string (use \"1\" for a dimensionless column)", file=source)
         factor, pressure = unit_factor(unit, canonical, source)
+        own_time, time_factor = table.get("time"), 1.0
+        if own_time is not None:
+            if canonical == "time" or not isinstance(own_time, str):
+                raise InputError(f"[columns.{canonical}] 'time' must name the log column of this channel's own times"
+                                 + (" (not in [columns.time])" if canonical == "time" else ""), file=source)
+            time_unit = table.get("time_unit", "s")
+            if not isinstance(time_unit, str):
+                raise InputError(f"[columns.{canonical}] 'time_unit' must be a unit string such as \"s\" or \"ms\"", file=source)
+            time_factor, _ = unit_factor(time_unit, "time", source)
+        elif "time_unit" in table:
+            raise InputError(f"[columns.{canonical}] 'time_unit' needs 'time' (the column of this channel's own times)", file=source)
         out[canonical] = ColumnSpec(
             canonical=canonical,
             names=names,
@@ -168,6 +186,8 @@ def parse_map(text: str, source: str) -> ColumnMap:
             offset=_number(table, "offset", 0.0, source, canonical),
             factor=factor,
             pressure=pressure,
+            time=own_time,
+            time_factor=time_factor,
         )
     for required in ("time", "altitude", "accel_x"):
         if required not in out:

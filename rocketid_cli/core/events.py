@@ -34,19 +34,21 @@ def detect_liftoff(t, accel_x=None, altitude=None):
     20 m above the first second's median for 1 s, walked back to the last sample within
     2 m of that median.
     """
+    # Each channel is judged on its own samples (a log with two time bases has each missing
+    # where the other was sampled).
     if accel_x is not None and np.isfinite(accel_x).sum() > 10:
-        a = np.where(np.isfinite(accel_x), accel_x, 0.0)
-        i = _sustained(t, a > 2.0 * G0, 0.2)
+        ts, a = t[np.isfinite(accel_x)], accel_x[np.isfinite(accel_x)]
+        i = _sustained(ts, a > 2.0 * G0, 0.2)
         if i is not None:
             below = np.flatnonzero(a[: i + 1] <= 1.2 * G0)
-            return float(t[below[-1]]) if below.size else float(t[0])
+            return float(ts[below[-1]]) if below.size else float(ts[0])
     if altitude is not None and np.isfinite(altitude).sum() > 10:
-        h = np.where(np.isfinite(altitude), altitude, -np.inf)
-        pad = np.nanmedian(altitude[t <= t[0] + 1.0])
-        i = _sustained(t, h > pad + 20.0, 1.0)
+        ts, h = t[np.isfinite(altitude)], altitude[np.isfinite(altitude)]
+        pad = np.median(h[ts <= ts[0] + 1.0])
+        i = _sustained(ts, h > pad + 20.0, 1.0)
         if i is not None:
             near = np.flatnonzero(h[: i + 1] <= pad + 2.0)
-            return float(t[near[-1]]) if near.size else float(t[0])
+            return float(ts[near[-1]]) if near.size else float(ts[0])
     return None
 
 
@@ -60,8 +62,12 @@ def detect_burnout(t, accel_x, liftoff):
     """
     if accel_x is None or liftoff is None:
         return None
+    seen = np.isfinite(accel_x)
+    t, accel_x = t[seen], accel_x[seen]
+    if t.size < 2:
+        return None
     after = t > liftoff + 0.1
-    a = np.where(np.isfinite(accel_x), accel_x, np.inf)
+    a = accel_x
     i = _sustained(t, after & (a < 0.0), 0.3)
     if i is None:
         return None

@@ -65,19 +65,48 @@ def _values(log: RawLog, spec: ColumnSpec) -> np.ndarray:
         return spec.factor * (spec.scale * total + spec.offset)
 
 
-def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list) -> np.ndarray:
+def _merge_time_bases(log: RawLog, cmap, raw: dict, alt: dict):
+    """Put channels logged on time bases of their own (ColumnSpec.time) and the rest (on
+    [columns.time]) onto the union of all their times, each missing where it was not sampled.
+    Return (raw, alt, the file line of each merged row)."""
+    bases = {"time": raw["time"]}
+    for name, spec in cmap.columns.items():
+        if spec.time is not None:
+            t_own = spec.time_factor * log.numeric(spec.time)
+            if np.any(np.diff(t_own[np.isfinite(t_own)]) < 0):
+                raise InputError("time goes backwards; expected increasing time", file=log.source, column=spec.time)
+            bases[name] = t_own
+    union = np.unique(np.concatenate([b[np.isfinite(b)] for b in bases.values()]))
+    lines = np.zeros(union.size, dtype=log.lines.dtype)
+    merged = {"time": union}
+    for name, y in list(raw.items()) + [(f"alt:{k}", v) for k, v in alt.items()]:
+        if name == "time":
+            continue
+        base = bases.get(name.removeprefix("alt:"), bases["time"])
+        out = np.full(union.size, np.nan)
+        ok = np.isfinite(base)
+        k = np.searchsorted(union, base[ok])
+        out[k] = y[ok]
+        lines[k] = np.where(lines[k] == 0, log.lines[ok], lines[k])
+        merged[name] = out
+    return ({k: v for k, v in merged.items() if not k.startswith("alt:")},
+            {k.removeprefix("alt:"): v for k, v in merged.items() if k.startswith("alt:")}, lines)
+
+
+def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list, lines=None) -> np.ndarray:
     """Refuse missing or backward times; return the mask of rows to keep (duplicates dropped)."""
     col = spec.names[0]
+    lines = log.lines if lines is None else lines
     bad = ~np.isfinite(t)
     if bad.any():
         k = int(np.flatnonzero(bad)[0])
-        raise InputError("time is missing; expected a number in every row", file=log.source, row=int(log.lines[k]), column=col)
+        raise InputError("time is missing; expected a number in every row", file=log.source, row=int(lines[k]), column=col)
     dt = np.diff(t)
     back = np.flatnonzero(dt < 0)
     if back.size:
         k = int(back[0]) + 1
         raise InputError(f"time goes backwards ({t[k]:.6g} s after {t[k - 1]:.6g} s); expected increasing time",
-                         file=log.source, row=int(log.lines[k]), column=col)
+                         file=log.source, row=int(lines[k]), column=col)
     keep = np.concatenate([[True], dt > 0])
     step = float(np.median(dt[dt > 0])) if (dt > 0).any() else None
     # A time in ms declared as s reads a 45 s flight as 12 hours sampled every 20 s; s declared as
@@ -94,7 +123,7 @@ def _check_time(log: RawLog, spec: ColumnSpec, t: np.ndarray, warnings: list) ->
     n_dup = int((~keep).sum())
     if n_dup:
         warnings.append(f"{log.source}: {n_dup} rows repeat the previous timestamp and were dropped (first at row "
-                        f"{int(log.lines[np.flatnonzero(~keep)[0]])})")
+                        f"{int(lines[np.flatnonzero(~keep)[0]])})")
     return keep
 
 
@@ -119,6 +148,25 @@ def _range_check(name, y, log, spec, lines, warnings, report):
         y = np.where(out, np.nan, y)
     report["out_of_range"] = int(out.sum())
     return y
+
+
+STUCK_TAIL = 1.0  # s: a channel that repeats one value exactly to the end of the log for longer has stopped
+
+
+def _stuck_tail(y, t):
+    """Index from which ``y`` repeats its last value exactly to the end (for at least STUCK_TAIL), or None.
+
+    Flight computers stop or zero a channel once they enter a recovery state (CATS sets its
+    filtered acceleration to 0 under the drogue); those samples are not readings."""
+    finite = np.flatnonzero(np.isfinite(y))
+    if finite.size < 10:
+        return None
+    last = y[finite[-1]]
+    other = finite[y[finite] != last]
+    start = int(other[-1]) + 1 if other.size else int(finite[0])
+    if start >= y.size or t[-1] - t[start] < STUCK_TAIL or start <= finite[0]:
+        return None
+    return start
 
 
 def _defect(name, y, t, flight, liftoff, apogee_time, starts_in_flight=False):
@@ -164,10 +212,16 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     warnings: list = list(log.warnings)
     raw = {name: _values(log, spec) for name, spec in cmap.columns.items()}
     alt = {name: _values(log, spec) for name, spec in fallbacks.items()}
-    keep = _check_time(log, cmap.columns["time"], raw["time"], warnings)
+    lines = log.lines
+    if any(spec.time is not None for spec in cmap.columns.values()):
+        if not np.isfinite(raw["time"]).any():
+            raise InputError("time is missing; expected a number in every row", file=log.source,
+                             column=cmap.columns["time"].names[0])
+        raw, alt, lines = _merge_time_bases(log, cmap, raw, alt)
+    keep = _check_time(log, cmap.columns["time"], raw["time"], warnings, lines)
     raw = {k: v[keep] for k, v in raw.items()}
     alt = {k: v[keep] for k, v in alt.items()}
-    lines = log.lines[keep]
+    lines = lines[keep]
     t = raw["time"]
     if t.size < 2:
         raise InputError("the log has fewer than two distinct times", file=log.source)
@@ -194,6 +248,17 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     # A logger switched on in flight climbs 20 m in its first half second: it has no boost to check.
     early = raw["altitude"][t <= t[0] + 0.5]
     starts_in_flight = bool(np.isfinite(early).sum() >= 2 and np.nanmax(early) - np.nanmin(early) > 20.0)
+    for name in [n for n in raw if n != "time" and n in NOISY]:
+        k = _stuck_tail(raw[name], t)
+        if k is not None and liftoff_alt is not None and t[k] > liftoff_alt:
+            spec = cmap.columns[name]
+            warnings.append(f"{log.source}: column {spec.describe()} ({name}) reads exactly {raw[name][k]:g} {CANONICAL[name]} "
+                            f"from t = {t[k]:.2f} s to the end of the log (the logger stopped the channel); "
+                            f"those {raw[name].size - k} samples are treated as missing")
+            raw[name] = raw[name].copy()
+            raw[name][k:] = np.nan
+            report[name]["stopped_at"] = float(t[k])
+            report[name]["missing"] = int((~np.isfinite(raw[name])).sum())
     for name in [n for n in raw if n != "time"]:
         why = _defect(name, raw[name], t, flight, liftoff_alt, apogee_time, starts_in_flight)
         if why is None:

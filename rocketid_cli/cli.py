@@ -184,24 +184,29 @@ def identify(
 
         with Progress("identify", quiet) as progress:
             result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth)
-        _warn(quiet, result.warnings)
-        m = result.metadata
-        _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
-        _say(quiet, f"window {m['window']['start']:.2f} to {m['window']['end']:.2f} s, {m['window']['steps']} steps; "
-                    f"converged at {'never' if m['converged_at'] is None else format(m['converged_at'], '.2f') + ' s'}")
-        for name, p in m["parameters"].items():
-            _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
-        for name, b in m["biases"].items():
-            _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
-        for name, d in m.get("delays", {}).items():
-            sigma = f"± {d['std']:.3g} s" if d["std"] is not None else f"s (a grid search in {d['grid_step']:g} s steps)"
-            _say(quiet, f"  delay {name:8s} {d['value']:10.4g} {sigma}  ({d['source']})")
-        if m["smoothed"]:
-            _say(quiet, "smoothed (offline, window mean):")
-            for name, p in m["smoothed"]["parameters"].items():
-                _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}")
+        _identify_summary(quiet, result, output)
 
     _guard(debug, work)
+
+
+def _identify_summary(quiet, result, output):
+    """Print identify's warnings and its result: the model, the window, the estimates."""
+    _warn(quiet, result.warnings)
+    m = result.metadata
+    _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
+    _say(quiet, f"window {m['window']['start']:.2f} to {m['window']['end']:.2f} s, {m['window']['steps']} steps; "
+                f"converged at {'never' if m['converged_at'] is None else format(m['converged_at'], '.2f') + ' s'}")
+    for name, p in m["parameters"].items():
+        _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
+    for name, b in m["biases"].items():
+        _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
+    for name, d in m.get("delays", {}).items():
+        sigma = f"± {d['std']:.3g} s" if d["std"] is not None else f"s (a grid search in {d['grid_step']:g} s steps)"
+        _say(quiet, f"  delay {name:8s} {d['value']:10.4g} {sigma}  ({d['source']})")
+    if m["smoothed"]:
+        _say(quiet, "smoothed (offline, window mean):")
+        for name, p in m["smoothed"]["parameters"].items():
+            _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}")
 
 
 @app.command(cls=_Command)
@@ -277,6 +282,10 @@ def run(
     out_dir: Path = typer.Option(..., "--out-dir", metavar="DIR", help="Folder for the outputs (one folder per log when there are several)."),
     map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map for the logs (default: a map.toml beside each log)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: a vehicle.toml beside each log)."),
+    model: str = typer.Option("auto", "--model", metavar="MODEL", help="identify's model: auto, full, lumped or drag."),
+    start: Optional[float] = typer.Option(None, "--start", metavar="S", help="identify's window start, s (default: 0.5 s after burnout)."),
+    end: Optional[float] = typer.Option(None, "--end", metavar="S", help="identify's window end, s (default: the end of useful data)."),
+    tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="identify's tuning TOML (see identify --help)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", metavar="N", help="Parallel flights (default: one per core)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
@@ -294,13 +303,15 @@ def run(
         from .stages import run as stage
 
         paths = stage.expand(logs) if logs else [stage.sample_log()]
+        options = {"model": model, "start": start, "end": end, "tuning_path": tuning}
         if len(paths) == 1:
             with Progress(f"run {paths[0].name}", quiet) as progress:
-                stage.run_one(paths[0], out_dir, map_file, vehicle, progress)
+                line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
+            _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet")
             _say(quiet, f"wrote {out_dir}: telemetry, identification and reconstruction tables, report.html, report.md, metrics.json")
             return
         with Progress(f"run {len(paths)} flights", quiet) as progress:
-            results = stage.run_many(paths, out_dir, map_file, vehicle, jobs, progress)
+            results = stage.run_many(paths, out_dir, map_file, vehicle, jobs, progress, options)
         failed = [r for r in results if r["error"]]
         for r in failed:
             print(f"rocketid: {r['error']}", file=sys.stderr)

@@ -60,8 +60,10 @@ def _is_telemetry(path: Path) -> bool:
         return False
 
 
-def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> dict:
-    """Run the chain for one log into ``out_dir``; return its line of the index.
+def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None, identify_options=None) -> dict:
+    """Run the chain for one log into ``out_dir``; return its line of the index (with the
+    identification's result under ``"identify"``). ``identify_options`` are identify's
+    (model, start, end, tuning_path).
 
     All or nothing: outputs of an earlier run in ``out_dir`` are set aside first, and if any
     stage fails or is interrupted, what this run wrote is removed and they are put back (a
@@ -78,14 +80,15 @@ def run_one(log, out_dir, map_path=None, vehicle_path=None, progress=None) -> di
     out.mkdir(parents=True, exist_ok=True)
     try:
         with all_or_nothing(written, [out / "report_files"]):
-            return _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress)
+            return _chain(log, out, tel if not is_telemetry else log, ident, recon, map_path, vehicle_path, is_telemetry, progress,
+                          identify_options or {})
     except BaseException:
         if created:
             shutil.rmtree(out, ignore_errors=True)
         raise
 
 
-def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, progress) -> dict:
+def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, progress, identify_options) -> dict:
     from . import identify, ingest, reconstruct, report
 
     step = lambda i, name: progress(i / len(STEPS), name) if progress else None  # noqa: E731
@@ -96,7 +99,7 @@ def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, pr
         vehicle = load_vehicle(vehicle_path) if vehicle_path is not None else None
         ingest.run(log, tel, map_path, vehicle, vehicle_path)
     step(1, "identify")
-    identify.run(tel, ident, vehicle_path if is_telemetry else None)
+    identified = identify.run(tel, ident, vehicle_path if is_telemetry else None, **identify_options)
     step(2, "reconstruct")
     reconstruct.run(tel, ident, recon)
     step(3, "report")
@@ -105,18 +108,20 @@ def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, pr
     verdict = m["reconstruction"]["verdict"]
     return {"log": str(log), "folder": str(out), "model": m["model"], "converged_at": m["converged_at"],
             "cd0": m["parameters"].get("cd0"), "identified_closer": None if verdict is None else verdict["identified_closer"],
-            "warnings": len(m["warnings"]), "error": None}
+            "warnings": len(m["warnings"]), "error": None, "identify": identified}
 
 
 def _worker(args):
-    log, out, map_path, vehicle_path = args
+    log, out, map_path, vehicle_path, options = args
     try:
-        return run_one(log, out, map_path, vehicle_path)
+        line = run_one(log, out, map_path, vehicle_path, identify_options=options)
+        line.pop("identify")  # the index needs only its line
+        return line
     except RocketidError as exc:
         return {"log": str(log), "folder": str(out), "error": str(exc), "exit_code": exc.exit_code}
 
 
-def run_many(logs, out_dir, map_path=None, vehicle_path=None, jobs=None, progress=None) -> list[dict]:
+def run_many(logs, out_dir, map_path=None, vehicle_path=None, jobs=None, progress=None, identify_options=None) -> list[dict]:
     """Run every log into its own folder of ``out_dir``, in parallel; write ``index.html``."""
     out = Path(out_dir)
     names = {}
@@ -125,7 +130,7 @@ def run_many(logs, out_dir, map_path=None, vehicle_path=None, jobs=None, progres
         stem = log.stem if log.stem not in ("flight", "log") else f"{log.parent.name}-{log.stem}"
         names[stem] = names.get(stem, 0) + 1
         folder = out / (stem if names[stem] == 1 else f"{stem}-{names[stem]}")
-        tasks.append((log, folder, map_path, vehicle_path))
+        tasks.append((log, folder, map_path, vehicle_path, identify_options or {}))
     jobs = jobs or min(len(tasks), os.cpu_count() or 1)
     results = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:

@@ -390,7 +390,8 @@ def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, c
     channel read gains half a sample of shape, and its scale takes half the posterior residual
     squared plus half the posterior's spread in that reading; R and the update are refined
     cfg.adapt_iterations times from the same sigma points. A channel whose adapted noise stays
-    above its ceiling for cfg.drop_time is dropped from the time it went over. Return (x, P)."""
+    above its ceiling for cfg.drop_time, once the gate applies (cfg.gate_after), is dropped
+    from the time it went over. Return (x, P)."""
     n_sel = idx.size
     beta_prior = np.empty(n_sel)
     for a in range(n_sel):
@@ -412,7 +413,7 @@ def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, c
         j = idx[a]
         var = _noise_var(carry, noise, j)
         out.noise_std[k, j] = np.sqrt(var)
-        if var > noise.R_ceiling[j]:
+        if var > noise.R_ceiling[j] and t[k] - t[0] >= cfg.gate_after:  # (not while the state settles)
             if not np.isfinite(carry.ceiling_since[j]):
                 carry.ceiling_since[j] = t[k]
             elif t[k] - carry.ceiling_since[j] >= cfg.drop_time:

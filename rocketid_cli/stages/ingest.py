@@ -164,7 +164,8 @@ def _stuck_tail(y, t):
     last = y[finite[-1]]
     other = finite[y[finite] != last]
     start = int(other[-1]) + 1 if other.size else int(finite[0])
-    if start >= y.size or t[-1] - t[start] < STUCK_TAIL or start <= finite[0]:
+    run = finite[finite >= start]  # the repeated readings themselves (a channel that just ends is not stuck)
+    if start <= finite[0] or run.size < 10 or t[run[-1]] - t[start] < STUCK_TAIL:
         return None
     return start
 

@@ -48,3 +48,17 @@ def test_a_failed_run_leaves_nothing_new_and_keeps_an_earlier_run(tmp_path):
     assert r.returncode == 1, r.stderr
     after = {p.relative_to(good): p.read_bytes() for p in good.rglob("*") if p.is_file()}
     assert after == before, "a failed run changed the earlier run's outputs"
+
+
+def test_run_passes_identify_options_and_prints_the_estimates(tmp_path):
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
+    tuning = tmp_path / "t.toml"
+    tuning.write_text("[filter]\ngate = 6\n")
+    r = subprocess.run([SCRIPT, "run", str(sample / "flight.csv"), "--model", "drag", "--start", "8", "--end", "30",
+                        "--tuning", str(tuning), "--out-dir", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "model drag (--model drag)" in r.stdout and "window 8.00 to 30.00 s" in r.stdout, r.stdout
+    assert "  cd0 " in r.stdout
+    from rocketid_cli.tables import read_metadata
+    meta = read_metadata(tmp_path / "o" / "identification.parquet")
+    assert meta["tuning"]["gate_sigma"] == 6.0 and meta["settings"]["model"] == "drag"

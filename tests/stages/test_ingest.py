@@ -177,3 +177,47 @@ def test_a_log_that_starts_in_the_coast_keeps_its_accelerometer(tmp_path, vendor
     cmap.write_text(vendor.MAP)
     result = ingest(log, cmap)
     assert result.channels["accel_x"]["status"] == "ok" and "accel_x" in result.columns
+
+
+def test_two_time_bases_are_merged_onto_the_union_of_their_times(tmp_path):
+    # A Raven-style export: the accelerometer at 40 Hz on its own time column (to 3 s), the
+    # altitude at 10 Hz on another, side by side in one file; rows past 3 s have no accel time.
+    ta, th = np.arange(0, 3.0, 0.025), np.arange(0.0125, 12.0, 0.1)
+    n = max(ta.size, th.size)
+    a = np.where((ta > 0.5) & (ta < 2.0), 6.0, np.where(ta <= 0.5, 1.0, -0.4)) + 0.01 * np.sin(37 * ta)
+    h = 30.0 * np.clip(th - 0.5, 0.0, None) ** 1.5
+    rows = []
+    for i in range(n):
+        acc = f"{ta[i]:.4f},{a[i]:.4f}" if i < ta.size else ","
+        alt = f"{th[i]:.4f},{h[i]:.3f}" if i < th.size else ","
+        rows.append(f"{acc},{alt}")
+    path = tmp_path / "raven.csv"
+    path.write_text("Time-Accel,Accel (g),Time (s),Alt (m)\n" + "\n".join(rows) + "\n")
+    (tmp_path / "m.toml").write_text('[columns.time]\nname = "Time (s)"\nunit = "s"\n[columns.altitude]\nname = "Alt (m)"\n'
+                                     'unit = "m"\n[columns.accel_x]\nname = "Accel (g)"\nunit = "g"\ntime = "Time-Accel"\n')
+    r = ingest(path, tmp_path / "m.toml")
+    t = r.columns["time"]
+    assert t.size == ta.size + th.size and np.all(np.diff(t) > 0)
+    got_a = np.isfinite(r.columns["accel_x"])
+    np.testing.assert_allclose(t[got_a], ta)
+    np.testing.assert_allclose(r.columns["accel_x"][got_a], a * 9.80665, atol=1e-3)
+    np.testing.assert_allclose(t[np.isfinite(r.columns["altitude"])], th)
+    assert r.metadata["liftoff_time"] == pytest.approx(0.5, abs=0.03)
+    assert r.metadata["burnout_time"] == pytest.approx(2.0, abs=0.05)
+
+
+def test_a_channel_zeroed_to_the_end_after_liftoff_is_cut_there_not_refused(tmp_path):
+    # CATS sets its filtered acceleration to exactly 0 once it enters its drogue state.
+    t = np.arange(0, 40, 0.01)
+    a = np.where((t > 1) & (t < 4), 60.0, -5.0 + 0.1 * t) + 0.01 * np.sin(50 * t)
+    a[t >= 20.0] = 0.0
+    h = np.where(t > 1, 50 * (t - 1), 0.0)
+    path = tmp_path / "cats.csv"
+    path.write_text("ts,alt,acc\n" + "\n".join(f"{x:.2f},{y:.2f},{z:.4f}" for x, y, z in zip(t, h, a)))
+    (tmp_path / "m.toml").write_text('[columns.time]\nname = "ts"\nunit = "s"\n[columns.altitude]\nname = "alt"\nunit = "m"\n'
+                                     '[columns.accel_x]\nname = "acc"\nunit = "m/s^2"\n')
+    r = ingest(path, tmp_path / "m.toml")
+    acc = r.columns["accel_x"]
+    assert np.isnan(acc[t >= 20.0]).all() and np.isfinite(acc[t < 19.99]).all()
+    assert r.channels["accel_x"]["stopped_at"] == pytest.approx(20.0, abs=0.011)
+    assert any("reads exactly 0 m/s^2 from t = 20.00 s to the end of the log" in w for w in r.warnings), r.warnings

@@ -62,6 +62,9 @@ def test_weighted_sum_scale_and_offset():
         (BASE.replace("[columns.accel_x]", "[columns.velocity]").replace("m/s^2", "m/s"), "the map has no [columns.accel_x]"),
         ("[columns.time\nname = 't'", "not valid TOML"),
         ("x = 1\n", "unknown key 'x'; expected only [columns.<name>] tables"),
+        (BASE + "[columns.pitch]\nname = 'p'\nunit = 'deg'\ntime_unit = 's'\n", "'time_unit' needs 'time'"),
+        (BASE + "[columns.pitch]\nname = 'p'\nunit = 'deg'\ntime = 3\n", "'time' must name the log column"),
+        (BASE + "[columns.pitch]\nname = 'p'\nunit = 'deg'\ntime = 'tp'\ntime_unit = 'm'\n", "unit 'm' cannot be converted to s"),
     ],
 )
 def test_bad_maps_are_refused_by_name(text, message):

@@ -1,0 +1,171 @@
+"""Acceptance on real flights: `rocketid run` with default settings on the eight real logs in
+../shared/flight_logs/ (skipped where that folder is absent), with the map and vehicle a user
+would write from the folder's README and the teams' stated facts (this folder).
+
+Each case asserts one outcome:
+
+- exit 0, and the median drag coefficient over the loaded coast (dynamic pressure at least a
+  fifth of its peak) within ±20 % of the team's curve at the same Mach (or inside a stated
+  physical band where the team's curve does not describe the flight);
+- exit 1, with a diagnosis that names what in the data prevents identification.
+
+Where the tool's answer misses the team's curve, the case is a strict xfail carrying the
+measured figure and what the data say (docs/accuracy.md, "Real flights").
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rocketid_cli.core.atmosphere import isa
+from rocketid_cli.tables import read_table
+
+HERE = Path(__file__).resolve().parent
+LOGS = HERE.parents[1].parent / "shared" / "flight_logs"
+pytestmark = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/flight_logs is not here")
+
+PROMETHEUS = "prometheus-2022/2022-06-24-serial-{}.csv"
+CASES = {  # name: (log, map or None (recognised), vehicle, team's curve or None)
+    "telemega": (PROMETHEUS.format("6583-flight-0003-TeleMega"), None, "prometheus_vehicle.toml", "prometheus_aero.csv"),
+    "telemetrum": (PROMETHEUS.format("5115-flight-0001-TeleMetrum"), None, "prometheus_vehicle.toml", "prometheus_aero.csv"),
+    "jackpot": ("ncsu-jackpot-1/jackpot_launch_1.csv", "jackpot.toml", "jackpot_vehicle.toml", None),
+    "ndrt": ("ndrt-2020/ndrt_2020_flight_data.csv", "ndrt.toml", "ndrt_vehicle.toml", "ndrt_aero.csv"),
+    "camoes": ("camoes/flight_data.csv", "cats.toml", "camoes_vehicle.toml", "camoes_aero.csv"),
+    "genesis": ("genesis/flight_data_faraday.csv", "cats.toml", "genesis_vehicle.toml", "genesis_aero.csv"),
+    "halcyon": ("halcyon/altimeter_halcyon.csv", "cats.toml", "halcyon_vehicle.toml", "halcyon_aero.csv"),
+    "lince": ("lince/main_data.csv", "cats.toml", "lince_vehicle.toml", "lince_aero.csv"),
+}
+
+
+def run_case(name, out):
+    log, cmap, vehicle, _ = CASES[name]
+    cmd = [sys.executable, "-m", "rocketid_cli", "run", str(LOGS / log), "--vehicle", str(HERE / vehicle), "--out-dir", str(out), "-q"]
+    if cmap:
+        cmd += ["--map", str(HERE / cmap)]
+    return subprocess.run(cmd, capture_output=True, text=True)
+
+
+def loaded_drag(out, name):
+    """Return (median identified cd, median of the team's curve at the same Mach (or None),
+    Mach range) over the rows whose dynamic pressure is at least a fifth of its peak."""
+    ident, meta = read_table(out / "identification.parquet", "identification")
+    site = tomllib.loads(meta["vehicle"]["toml"])["site_altitude"]
+    v, h = ident["velocity"].to_numpy(), ident["altitude"].to_numpy()
+    q = 0.5 * isa(h + site)[2] * v**2
+    strong = q >= 0.2 * q.max()
+    cd, mach, t = ident["cd"].to_numpy()[strong], ident["mach"].to_numpy()[strong], ident["time"].to_numpy()[strong]
+    curve = CASES[name][3]
+    team = None
+    if name == "camoes":
+        team = float(np.median(camoes_air_brake_drag(t, mach)))
+    elif curve:
+        table = np.loadtxt(HERE / curve, delimiter=",", skiprows=1)
+        team = float(np.median(np.interp(mach, table[:, 0], table[:, 1])))
+    return float(np.median(cd)), team, (float(mach.min()), float(mach.max()))
+
+
+def camoes_air_brake_drag(t, mach):
+    """The team's drag with the air brakes at the logged deployment (actuation.csv, taken on
+    the log's time base, which its README does not state) from their table by level and Mach."""
+    table = np.loadtxt(LOGS / "camoes" / "drag_airbrakes.csv", delimiter=",", skiprows=1)
+    act = np.loadtxt(LOGS / "camoes" / "actuation.csv", delimiter=",")
+    level = np.interp(t, act[:, 0], act[:, 1], left=0.0, right=0.0)
+    levels = np.unique(table[:, 0])
+    by_level = np.array([np.interp(mach, table[table[:, 0] == lv, 1], table[table[:, 0] == lv, 2]) for lv in levels])
+    return np.array([np.interp(level[i], levels, by_level[:, i]) for i in range(t.size)])
+
+
+@pytest.fixture(scope="module")
+def outcomes(tmp_path_factory):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            out = tmp_path_factory.mktemp(name) / "out"
+            cache[name] = (run_case(name, out), out)
+        return cache[name]
+    return get
+
+
+def _ratio_case(outcomes, name):
+    done, out = outcomes(name)
+    assert done.returncode == 0, done.stderr
+    cd, team, mach = loaded_drag(out, name)
+    return cd / team, cd, team, mach
+
+
+def test_telemega_drag_follows_the_teams_cfd(outcomes):
+    # The TeleMega's IMU is corrupt on this flight; ingest takes its 'acceleration' column.
+    ratio, cd, team, mach = _ratio_case(outcomes, "telemega")
+    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+
+
+@pytest.mark.xfail(strict=True, reason="measured 0.65 of the team's curve (median cd 0.217 against 0.335): the TeleMetrum's "
+                                        "accelerometer, quantised at 0.53 m/s², gives 30 % less drag than the TeleMega's on the "
+                                        "same flight, and its bias comes out 0.66 m/s²")
+def test_telemetrum_drag_follows_the_teams_cfd(outcomes):
+    ratio, cd, team, mach = _ratio_case(outcomes, "telemetrum")
+    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+
+
+@pytest.mark.xfail(strict=True, reason="measured: TeleMega 0.283, TeleMetrum 0.217 (30 % apart); nothing in either log says "
+                                        "which accelerometer's scale is right")
+def test_the_two_prometheus_loggers_agree(outcomes):
+    cds = [loaded_drag(outcomes(n)[1], n)[0] for n in ("telemega", "telemetrum") if outcomes(n)[0].returncode == 0]
+    assert len(cds) == 2, "both Prometheus logs must identify"
+    assert abs(cds[0] / cds[1] - 1) <= 0.10, f"TeleMega {cds[0]:.3f} against TeleMetrum {cds[1]:.3f}"
+
+
+def test_jackpot_drag_is_in_the_air_brakes_band(outcomes):
+    # The air brakes deployed almost at once in the coast and stayed out (metadata.json), so
+    # the team's design Cd 0.38 (brakes closed) does not describe the coast: the band is from
+    # that closed-brake value to what a body with open brakes reaches (2.5).
+    done, out = outcomes("jackpot")
+    assert done.returncode == 0, done.stderr
+    cd, _, _ = loaded_drag(out, "jackpot")
+    assert 0.38 <= cd <= 2.5, f"median cd {cd:.3f}"
+
+
+def test_ndrt_is_refused_because_the_accelerometer_stops_after_burnout(outcomes):
+    # The export cut the 400 Hz accelerometer at 4.55 s, 0.6 s after burnout: the coast has
+    # only the 20 Hz barometric altitude, and drag from altitude alone is not supported.
+    done, _ = outcomes("ndrt")
+    assert done.returncode == 1, done.stderr
+    assert "accel_x's last reading is at 4.54 s" in done.stderr and "no axial accelerometer" in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "lince"])
+def test_cats_logs_identify_without_diverging(outcomes, name):
+    # CATS filtered outputs (a 9-sample running median on both channels, the barometer disturbed
+    # near Mach 0.8-1): before the adaptive noise, every one of them diverged.
+    done, out = outcomes(name)
+    assert done.returncode == 0, done.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["model"] == "drag"
+
+
+MEASURED = {  # name: (median cd / team's curve, what the data say); see docs/accuracy.md
+    "camoes": (0.68, "0.60 against the air-brake table's 0.89 at the logged deployment (the clean curve gives 0.70)"),
+    "genesis": (1.33, "0.73 against the constant 0.55; flown from the window's start, 0.55 overshoots the apogee by 96 m "
+                      "and the identified drag undershoots it by 88 m"),
+    "halcyon": (0.47, "0.20 against 0.42; with the stated 25.3 kg, 0.20 reproduces the 3468 m apogee from the boost's "
+                      "speed and 0.42 falls 410 m short"),
+    "lince": (0.63, "0.42 against 0.66; the accelerometer's drag integrates to 94 m/s over the coast where the climb and "
+                    "the coast's duration need about 140"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(MEASURED))
+def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name, request):
+    ratio_measured, why = MEASURED[name]
+    request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {ratio_measured:.2f} of the team's curve: {why}"))
+    ratio, cd, team, mach = _ratio_case(outcomes, name)
+    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"

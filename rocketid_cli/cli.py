@@ -198,6 +198,10 @@ def _identify_summary(quiet, result, output):
                 f"converged at {'never' if m['converged_at'] is None else format(m['converged_at'], '.2f') + ' s'}")
     for name, p in m["parameters"].items():
         _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
+    ld = m.get("loaded_drag")
+    if ld is not None:
+        _say(quiet, f"  cd over the loaded coast: median {ld['median']:.4g} (5-95 %: {ld['p5']:.3g} to {ld['p95']:.3g}) at "
+                    f"Mach {ld['mach_min']:.2f} to {ld['mach_max']:.2f}")
     for name, b in m["biases"].items():
         _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
     for name, d in m.get("delays", {}).items():

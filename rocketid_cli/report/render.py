@@ -25,6 +25,13 @@ def _fmt(value, unit=""):
     return f"{value}{unit}"
 
 
+def _diff(value, digits=1):
+    """A signed difference in brackets, or nothing where there is none."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return ""
+    return f" ({value:+.{digits}f})"
+
+
 def _num(value, digits=2):
     """A number with ``digits`` decimals, or a dash when there is none (NaN, None)."""
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
@@ -50,6 +57,7 @@ def _env(markdown=False):
                       finalize=(lambda v: markdown_text(v) if isinstance(v, str) else v) if markdown else None)
     env.globals["fmt"] = _fmt
     env.globals["num"] = _num
+    env.globals["diff"] = _diff
     return env
 
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
-from ..core.rules import NOISE_CEILING, CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
+from ..core.rules import FINAL_DRIFT, GUARD_Q_FRACTION, NOISE_CEILING, CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
 from .idpasses import fast_elevator_text
 from .idplan import REMOVED
 from .idread import UNITS
@@ -52,6 +52,13 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     for p in layout.params:
         if summary_["parameters"][p]["rel_std_pct"] > 100 * POORLY_IDENTIFIED:
             warnings.append(f"{p} is poorly identified: relative sigma {summary_['parameters'][p]['rel_std_pct']:.0f} %")
+    loaded = loaded_drag(columns_, plan.airframe.site_altitude)
+    cd0 = summary_["parameters"].get("cd0")
+    if loaded is not None and cd0 is not None and layout.model == "drag" \
+            and abs(cd0["value"] / loaded["median"] - 1) > FINAL_DRIFT:
+        warnings.append(f"cd0's final estimate ({cd0['value']:.3g}, at the window's end, where the dynamic pressure is "
+                        f"{100 * loaded['end_q_fraction']:.0f} % of its peak) is {100 * abs(cd0['value'] / loaded['median'] - 1):.0f} % "
+                        f"off its median over the loaded coast ({loaded['median']:.3g}): read the drag curve, not the final value")
     params = summary_["parameters"]
     states = {b: {**params.pop(f"bias_{b}"), "source": "estimated in flight"} for b in layout.biases}
     removed = {b: {"value": v.value, "std": v.std, "source": v.source} for b, v in outcome.biases.items() if v.treatment == REMOVED}
@@ -85,6 +92,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
             "initial_std": dict(zip(layout.names, outcome.sig0.tolist())),
         },
         "smoothed": smoothed_,
+        "loaded_drag": loaded,
         "adapted_noise": {c: {"final_sigma": float(result.noise_std[-1, j]), "max_sigma": float(np.nanmax(result.noise_std[:, j])),
                               "given_sigma": plan.noise[c].sigma, "unit": UNITS[c]}
                           for j, c in enumerate(plan.channels)} if result.noise_std is not None else None,
@@ -98,6 +106,20 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     if comparison is not None:
         metadata["model_comparison"] = {"accel_y_innovation_rms": comparison.accel_y_rms, "threshold": LUMPED_FIT}
     return IdentifyResult(columns_, metadata, warnings, settings)
+
+
+def loaded_drag(columns_, site_altitude) -> dict | None:
+    """The drag coefficient over the loaded coast (dynamic pressure at least GUARD_Q_FRACTION of
+    its peak): median, 5th and 95th percentile, the Mach range, and the dynamic pressure at the
+    window's end as a fraction of the peak."""
+    v, h, cd, mach = (np.asarray(columns_[c]) for c in ("velocity", "altitude", "cd", "mach"))
+    q = 0.5 * isa(h + site_altitude)[2] * v**2
+    strong = np.isfinite(cd) & (q >= GUARD_Q_FRACTION * np.nanmax(q))
+    if not strong.any():
+        return None
+    p5, med, p95 = (float(x) for x in np.percentile(cd[strong], [5, 50, 95]))
+    return {"median": med, "p5": p5, "p95": p95, "mach_min": float(mach[strong].min()), "mach_max": float(mach[strong].max()),
+            "q_fraction": GUARD_Q_FRACTION, "end_q_fraction": float(q[-1] / np.nanmax(q))}
 
 
 def _candidate(plan, model):

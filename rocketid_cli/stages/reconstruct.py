@@ -69,17 +69,33 @@ def _metrics(ref, rec, mask):
             "relative_rmse": rmse / rms_ref if rms_ref > 0 else None, "samples": int(d.size)}
 
 
+def _interior(y) -> bool:
+    """Whether the maximum of ``y`` is a peak inside the series (it falls by over 1 % of its
+    range after it), not its first or last value."""
+    y = np.asarray(y, dtype=float)
+    if not np.isfinite(y).any():
+        return False
+    k = int(np.nanargmax(y))
+    after = y[k + 1:]
+    span = float(np.nanmax(y) - np.nanmin(y))
+    return 0 < k and after.size > 0 and np.isfinite(after).any() and float(y[k] - np.nanmin(after)) > 0.01 * span
+
+
 def _events(t, series):
-    """Apogee (time, altitude), maximum velocity and final velocity of each source."""
+    """Apogee (time, altitude), maximum velocity and final velocity of each source. An apogee
+    or a maximum speed is given only where the source's curve has one inside the window (a
+    window that ends before apogee has no apogee; a coast's speed is greatest at its start),
+    and differences only where both curves have one."""
     out = {}
     for source, cols in series.items():
-        apo_t, apo_h = peak(t, cols["altitude"])
+        apo_t, apo_h = peak(t, cols["altitude"]) if _interior(cols["altitude"]) else (None, None)
+        v = cols["velocity"]
         out[source] = {"apogee_time": apo_t, "apogee_altitude": apo_h,
-                       "max_velocity": float(np.nanmax(cols["velocity"])), "final_velocity": float(cols["velocity"][-1])}
+                       "max_velocity": float(np.nanmax(v)) if _interior(v) else None, "final_velocity": float(v[-1])}
     ref = out["telemetry"]
     for source, ev in out.items():
         if source != "telemetry":
-            ev["difference"] = {k: ev[k] - ref[k] for k in ref}
+            ev["difference"] = {k: ev[k] - ref[k] if ev[k] is not None and ref[k] is not None else None for k in ref}
     return out
 
 
@@ -194,12 +210,29 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
                 "window": _metrics(ref, rec, np.ones(tw.size, dtype=bool)),
             }
     verdict = {}
+    events = _events(tw, series)
     if "table" in sources:
         for q in ("altitude", "velocity"):
             ident_m, table_m = metrics[q]["identified"]["change_after_switch"], metrics[q]["table"]["change_after_switch"]
             if ident_m and table_m and table_m["rmse"] > 0:
                 verdict[q] = {"identified_rmse": ident_m["rmse"], "table_rmse": table_m["rmse"], "ratio": ident_m["rmse"] / table_m["rmse"]}
-        verdict["identified_closer"] = bool(verdict) and all(v["ratio"] < 1.0 for k, v in verdict.items() if isinstance(v, dict))
+        # The verdict is the majority of every measure both sources have, not one against the rest.
+        votes = {}
+        for q in ("altitude", "velocity"):
+            for part in ("change_after_switch", "after_switch"):
+                for stat in ("rmse", "mae", "max_deviation"):
+                    a, b = metrics[q]["identified"][part], metrics[q]["table"][part]
+                    if a and b and a[stat] != b[stat]:
+                        votes[f"{q} {stat.replace('_', ' ')} ({part.replace('_', ' ')})"] = a[stat] < b[stat]
+        diff_i, diff_t = events["identified"]["difference"], events["table"]["difference"]
+        for k in ("apogee_altitude", "apogee_time"):
+            if diff_i[k] is not None and diff_t[k] is not None and abs(diff_i[k]) != abs(diff_t[k]):
+                votes[k.replace("_", " ")] = abs(diff_i[k]) < abs(diff_t[k])
+        favour = sum(votes.values())
+        if votes:
+            verdict["measures"] = votes
+            verdict["favour_identified"], verdict["of"] = int(favour), len(votes)
+        verdict["identified_closer"] = bool(votes) and favour > len(votes) / 2
     metadata = {
         "switch_time": switch,
         "verdict": verdict or None,
@@ -213,7 +246,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
         "table": "used" if "table" in sources else "absent: the vehicle has no coefficient table",
         "window": {"start": w0, "end": w1},
         "metrics": metrics,
-        "events": _events(tw, series),
+        "events": events,
         "warnings": warnings,
     }
     return ReconstructResult(columns=columns, metadata=metadata, warnings=warnings), vehicle_inputs

@@ -134,11 +134,11 @@ def test_jackpot_drag_is_in_the_air_brakes_band(outcomes):
 
 
 def test_ndrt_is_refused_because_the_accelerometer_stops_after_burnout(outcomes):
-    # The export cut the 400 Hz accelerometer at 4.55 s, 0.6 s after burnout: the coast has
+    # The export cut the 400 Hz accelerometer at 4.55 s, 0.6 s after the burnout ingest finds (3.94 s): the coast has
     # only the 20 Hz barometric altitude, and drag from altitude alone is not supported.
     done, _ = outcomes("ndrt")
     assert done.returncode == 1, done.stderr
-    assert "accel_x's last reading is at 4.54 s" in done.stderr and "no axial accelerometer" in done.stderr
+    assert "accel_x's last reading is at 4.55 s" in done.stderr and "no axial accelerometer" in done.stderr
     assert "Traceback" not in done.stderr
 
 

@@ -52,6 +52,11 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     for p in layout.params:
         if summary_["parameters"][p]["rel_std_pct"] > 100 * POORLY_IDENTIFIED:
             warnings.append(f"{p} is poorly identified: relative sigma {summary_['parameters'][p]['rel_std_pct']:.0f} %")
+    stretch = nis_stretch(t, result.nis, len(plan.channels), fs.nis_window)
+    if stretch is not None:
+        warnings.append(f"the innovations were inconsistent with their expected size from t = {stretch[0]:.2f} to {stretch[1]:.2f} s "
+                        f"(the NIS's {fs.nis_window:g} s running mean above its 99.5 % bound, {stretch[2]:.1f} at most): the "
+                        "filter's model or noise does not describe these readings there, and the estimates then are weak")
     loaded = loaded_drag(columns_, plan.airframe.site_altitude)
     cd0 = summary_["parameters"].get("cd0")
     if loaded is not None and cd0 is not None and layout.model == "drag" \
@@ -106,6 +111,38 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     if comparison is not None:
         metadata["model_comparison"] = {"accel_y_innovation_rms": comparison.accel_y_rms, "threshold": LUMPED_FIT}
     return IdentifyResult(columns_, metadata, warnings, settings)
+
+
+def nis_stretch(t, nis, m, span):
+    """The longest stretch (start, end, peak) over which the running mean of NIS / m over
+    ``span`` s stays above its 99.5 % chi-squared bound for at least ``span`` s (times are
+    the running windows' centres), or None."""
+    from scipy import stats
+
+    ok = np.isfinite(nis)
+    if ok.sum() < 10:
+        return None
+    ts, v = t[ok], nis[ok]
+    n = max(1, int(round(span / float(np.median(np.diff(ts))))))
+    if v.size < n:
+        return None
+    run = np.convolve(v, np.ones(n) / n, mode="valid")
+    bound = float(stats.chi2.ppf(0.995, n * m) / (n * m))
+    high = run > bound
+    best = None
+    i = 0
+    while i < high.size:
+        if high[i]:
+            j = i
+            while j + 1 < high.size and high[j + 1]:
+                j += 1
+            a, b = ts[i + n // 2], ts[j + n // 2]  # the windows' centres
+            if b - a >= span and (best is None or b - a > best[1] - best[0]):
+                best = (float(a), float(b), float(run[i:j + 1].max()))
+            i = j + 1
+        else:
+            i += 1
+    return best
 
 
 def loaded_drag(columns_, site_altitude) -> dict | None:

@@ -456,3 +456,17 @@ def test_a_channel_that_fails_in_flight_is_dropped_and_named(flight, tmp_path):
     assert "velocity" in r.metadata["dropped_channels"], r.metadata["dropped_channels"]
     assert 12.0 < r.metadata["dropped_channels"]["velocity"] < 16.0
     assert any(w.startswith("velocity was dropped from t = ") for w in r.warnings), r.warnings
+
+
+def test_a_sustained_stretch_of_inconsistent_innovations_is_found():
+    from rocketid_cli.stages.idresult import nis_stretch
+
+    t = np.arange(0, 40, 0.1)
+    rng = np.random.default_rng(2)
+    nis = rng.chisquare(3, t.size) / 3  # consistent: NIS / m with m = 3
+    assert nis_stretch(t, nis, 3, 2.0) is None
+    nis[(t >= 10) & (t < 16)] *= 6.0  # six seconds of innovations 2.4 times their expected size
+    a, b, peak = nis_stretch(t, nis, 3, 2.0)
+    assert 9.0 <= a <= 11.0 and 15.0 <= b <= 17.0 and peak > 3.0
+    nis[(t >= 30) & (t < 30.5)] = 50.0  # a half-second burst is not a sustained stretch
+    assert nis_stretch(t, nis, 3, 2.0)[0] == a

@@ -153,6 +153,13 @@ def _range_check(name, y, log, spec, lines, warnings, report):
 STUCK_TAIL = 1.0  # s: a channel that repeats one value exactly to the end of the log for longer has stopped
 
 
+def _at_rest(a) -> bool:
+    """Whether axial specific-force readings (m/s²) are a vehicle at rest: steady (spread under
+    0.05 g) at 0.5 to 1.1 g (gravity along a rail from 30 degrees to vertical, with an offset)."""
+    a = a[np.isfinite(a)]
+    return bool(a.size >= 3 and 0.5 * G0 <= np.median(a) <= 1.1 * G0 and np.std(a) < 0.05 * G0)
+
+
 def _stuck_tail(y, t):
     """Index from which ``y`` repeats its last value exactly to the end (for at least STUCK_TAIL), or None.
 
@@ -249,6 +256,12 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     # A logger switched on in flight climbs 20 m in its first half second: it has no boost to check.
     early = raw["altitude"][t <= t[0] + 0.5]
     starts_in_flight = bool(np.isfinite(early).sum() >= 2 and np.nanmax(early) - np.nanmin(early) > 20.0)
+    if starts_in_flight and "accel_x" in raw and _at_rest(raw["accel_x"][t <= t[0] + 0.5]):
+        # The accelerometer reads gravity alone, steadily: the vehicle is on the pad, and the
+        # barometer's jump is a pressure transient (the ignition's blast at the port), not a climb.
+        starts_in_flight = False
+        warnings.append(f"{log.source}: the altitude moves {np.nanmax(early) - np.nanmin(early):.0f} m in the log's first 0.5 s "
+                        "while the accelerometer reads a vehicle at rest: taken as a barometer transient on the pad")
     for name in [n for n in raw if n != "time" and n in NOISY]:
         k = _stuck_tail(raw[name], t)
         if k is not None and liftoff_alt is not None and t[k] > liftoff_alt:

@@ -221,3 +221,19 @@ def test_a_channel_zeroed_to_the_end_after_liftoff_is_cut_there_not_refused(tmp_
     assert np.isnan(acc[t >= 20.0]).all() and np.isfinite(acc[t < 19.99]).all()
     assert r.channels["accel_x"]["stopped_at"] == pytest.approx(20.0, abs=0.011)
     assert any("reads exactly 0 m/s^2 from t = 20.00 s to the end of the log" in w for w in r.warnings), r.warnings
+
+
+def test_a_barometer_jump_on_the_pad_does_not_make_a_log_start_in_flight(tmp_path):
+    # The ignition's blast at the static port: the altitude jumps 30 m in the first 0.3 s while
+    # the accelerometer reads 1 g at rest. The log starts on the pad, and liftoff is found.
+    t = np.arange(0, 30, 0.02)
+    h = np.where(t > 2, 40.0 * np.clip(t - 2, 0, None) ** 1.5, 0.0)
+    h[(t > 0.1) & (t < 0.3)] = 30.0
+    a = np.where((t >= 2) & (t < 5), 6.0, np.where(t < 2, 1.0, -0.5)) + 0.002 * np.sin(37 * t)
+    path = tmp_path / "log.csv"
+    path.write_text("t,h,a\n" + "\n".join(f"{x:.3f},{y:.3f},{z:.5f}" for x, y, z in zip(t, h, a)))
+    (tmp_path / "m.toml").write_text('[columns.time]\nname = "t"\nunit = "s"\n[columns.altitude]\nname = "h"\nunit = "m"\n'
+                                     '[columns.accel_x]\nname = "a"\nunit = "g"\n')
+    r = ingest(path, tmp_path / "m.toml")
+    assert r.metadata["liftoff_time"] == pytest.approx(2.0, abs=0.05)
+    assert any("taken as a barometer transient on the pad" in w for w in r.warnings), r.warnings

@@ -106,6 +106,7 @@ DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag o
 # Guards: a result past one of these is refused (stages/idguards.py).
 CD_MAX = 3.0  # a drag coefficient above this is no rocket's (a flat plate's is 1.2; open air brakes double a body's)
 GUARD_Q_FRACTION = 0.2  # the drag coefficient is judged where the dynamic pressure is at least this fraction of its peak
+ILL_CONDITIONED = 0.02  # a parameter that an optional vehicle key moves by more than its sigma and this fraction
 FINAL_DRIFT = 0.3  # a drag model's final cd0 this far off its loaded median is warned of (the end carries little drag)
 # A bias past these (one sensor's offset after its pad calibration) is a wrong offset, unit or
 # sign, or a model that does not fit: MEMS accelerometers hold 0.5 m/s², gyros 3 deg/s.

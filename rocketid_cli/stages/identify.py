@@ -9,7 +9,10 @@ the passes' outcome (:mod:`.idresult`).
 
 from __future__ import annotations
 
-from ..errors import UsageError
+from dataclasses import replace
+
+from ..core.rules import ILL_CONDITIONED
+from ..errors import RocketidError, UsageError
 from ..tables import input_record, refuse_overwrite, write_table
 from . import idguards, idpasses, idplan, idread, idresult
 from .common import resolve_vehicle
@@ -37,7 +40,43 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
                 "tuning": None if tuning_path is None else str(tuning_path)}
     result = idresult.build(plan, outcome, comparison, vehicle.to_metadata(), settings)
     idguards.check(plan, result)
+    if vehicle.launch_given and options.start is None and "pitch" not in plan.channels:
+        # (with a pitch channel the attitude is logged, and [launch] only seeds the pad's)
+        _launch_sensitivity(flight, vehicle, tuning, options, result)
     return result, vehicle_inputs
+
+
+def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:
+    """Run the plan and passes again without the vehicle's optional [launch] section (without a
+    pitch channel its elevation and rail steer the boost fit, the start state and the pad
+    biases); where that
+    moves a parameter by more than its sigma, warn that the result is ill-conditioned on it,
+    and record the figures in the metadata (``launch_sensitivity``)."""
+    try:
+        alt_plan = idplan.plan(flight, replace(vehicle, launch_given=False), tuning, options)
+        alt = idpasses.compare(alt_plan)[0] if alt_plan.choice.compare else idpasses.run(alt_plan, alt_plan.candidates[0])
+    except RocketidError as exc:
+        result.metadata["launch_sensitivity"] = {"without_launch": None, "error": exc.detail}
+        result.warnings.append(f"the result is ill-conditioned on the vehicle's [launch] section: without it the "
+                               f"identification fails ({exc.detail})")
+        return
+    moved = {}
+    for p, est in result.metadata["parameters"].items():
+        if p in alt.layout.names:
+            other = float(alt.result.x[-1, alt.layout.index(p)])
+            moved[p] = {"with": est["value"], "without": other, "sigmas": abs(other - est["value"]) / est["std"],
+                        "relative": abs(other / est["value"] - 1) if est["value"] else float("inf")}
+    result.metadata["launch_sensitivity"] = {"without_launch": moved}
+    # past its sigma and past ILL_CONDITIONED of its value (a random-walk parameter's final
+    # sigma is its last seconds': on a clean flight cd0 moves 1.05 sigma, 0.9 %)
+    big = {p: m for p, m in moved.items() if m["sigmas"] > 1.0 and m["relative"] > ILL_CONDITIONED
+           and not p.startswith(("bias_", "delay_"))}
+    if big:
+        result.warnings.append("the result is ill-conditioned on the vehicle's [launch] section: leaving it out moves "
+                               + ", ".join(f"{p} from {m['with']:.4g} to {m['without']:.4g} ({m['sigmas']:.1f} sigma)"
+                                           for p, m in big.items())
+                               + " (its elevation and rail steer the start state and the pad biases)")
+    result.metadata["warnings"] = result.warnings
 
 
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,

@@ -169,3 +169,19 @@ def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name, requ
     request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {ratio_measured:.2f} of the team's curve: {why}"))
     ratio, cd, team, mach = _ratio_case(outcomes, name)
     assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+
+
+def test_the_telemega_result_says_it_is_ill_conditioned_on_the_launch_section(outcomes):
+    done, out = outcomes("telemega")
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(out / "identification.parquet", "identification")
+    assert any("ill-conditioned on the vehicle's [launch] section" in w and "cd0" in w for w in meta["warnings"])
+
+
+@pytest.mark.xfail(strict=True, reason="measured: the TeleMega's final cd0 is 0.265 with [launch] and 0.125 without (53 % "
+                                       "apart); without the rail's elevation the boost fit's start state is another flight's")
+def test_the_telemega_drag_holds_without_the_launch_section(outcomes):
+    done, out = outcomes("telemega")
+    _, meta = read_table(out / "identification.parquet", "identification")
+    moved = meta["launch_sensitivity"]["without_launch"]["cd0"]
+    assert moved["relative"] <= 0.10, moved

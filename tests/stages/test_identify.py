@@ -470,3 +470,15 @@ def test_a_sustained_stretch_of_inconsistent_innovations_is_found():
     assert 9.0 <= a <= 11.0 and 15.0 <= b <= 17.0 and peak > 3.0
     nis[(t >= 30) & (t < 30.5)] = 50.0  # a half-second burst is not a sustained stretch
     assert nis_stretch(t, nis, 3, 2.0)[0] == a
+
+
+def test_a_drag_model_result_is_checked_against_leaving_out_the_launch_section(flight, tmp_path):
+    # Altitude and axial acceleration only (the drag model): the vehicle's [launch] steers the
+    # boost fit's start state, so identify reruns without it and records how far each parameter
+    # moves; on this clean flight cd0 moves 1.05 sigma but 0.9 %, and nothing is warned of.
+    src = _drop(flight, tmp_path / "axial.parquet", ["accel_y", "pitch_rate", "pitch", "velocity", "elevator"])
+    r, _ = stage.identify(src)
+    assert r.metadata["model"] == "drag"
+    moved = r.metadata["launch_sensitivity"]["without_launch"]["cd0"]
+    assert moved["relative"] < 0.02, moved
+    assert not any("ill-conditioned" in w for w in r.warnings)

@@ -61,6 +61,15 @@ def _csv(tmp_path, rows, header='"Time (ms)","Alt (ft)","Acc X (g)"', name="log.
     return path, tmp_path / "map.toml"
 
 
+def _three_columns(tmp_path, t, h, a, alt_unit="m", accel_unit="g", sep=","):
+    """Write a log of time (s), altitude and axial acceleration, and its map; return both paths."""
+    path = tmp_path / "log.csv"
+    path.write_text(f"t{sep}h{sep}a\n" + "\n".join(f"{x:.3f}{sep}{y:.5f}{sep}{z:.5f}" for x, y, z in zip(t, h, a)))
+    (tmp_path / "m.toml").write_text(f'[columns.time]\nname = "t"\nunit = "s"\n[columns.altitude]\nname = "h"\n'
+                                     f'unit = "{alt_unit}"\n[columns.accel_x]\nname = "a"\nunit = "{accel_unit}"\n')
+    return path, tmp_path / "m.toml"
+
+
 def test_duplicates_are_dropped_with_a_count_and_gaps_stay_gaps(tmp_path):
     t = list(range(0, 2000, 10)) + list(range(3000, 4000, 10))  # a 1 s gap
     rows = [f"{ms},{ms / 100:.2f},{1 + 0.01 * np.sin(ms):.5f}" for ms in t]  # a live accelerometer, not a stuck one
@@ -108,11 +117,7 @@ def test_pressure_becomes_altitude_above_the_pad(tmp_path):
     h = 40.0 * np.clip(t - 5, 0, None) ** 1.5
     p = atmosphere.pressure(1200.0 + h) / 100.0
     a = np.where((t >= 5) & (t < 8), 6.0, np.where(t < 5, 1.0, -0.5)) + 0.001 * np.sin(37 * t)
-    path = tmp_path / "log.csv"
-    path.write_text("time;p;ax\n" + "\n".join(f"{x:.3f};{y:.5f};{z}" for x, y, z in zip(t, p, a)))
-    (tmp_path / "m.toml").write_text('[columns.time]\nname = "time"\nunit = "s"\n[columns.altitude]\nname = "p"\nunit = "mbar"\n'
-                                     '[columns.accel_x]\nname = "ax"\nunit = "g"\n')
-    result = ingest(path, tmp_path / "m.toml")
+    result = ingest(*_three_columns(tmp_path, t, p, a, alt_unit="mbar", sep=";"))
     np.testing.assert_allclose(result.columns["altitude"], h, atol=0.05)
     assert result.metadata["pad_pressure"] == pytest.approx(atmosphere.pressure(1200.0), rel=1e-6)
     assert result.metadata["liftoff_time"] == pytest.approx(4.95, abs=0.06)
@@ -212,11 +217,7 @@ def test_a_channel_zeroed_to_the_end_after_liftoff_is_cut_there_not_refused(tmp_
     a = np.where((t > 1) & (t < 4), 60.0, -5.0 + 0.1 * t) + 0.01 * np.sin(50 * t)
     a[t >= 20.0] = 0.0
     h = np.where(t > 1, 50 * (t - 1), 0.0)
-    path = tmp_path / "cats.csv"
-    path.write_text("ts,alt,acc\n" + "\n".join(f"{x:.2f},{y:.2f},{z:.4f}" for x, y, z in zip(t, h, a)))
-    (tmp_path / "m.toml").write_text('[columns.time]\nname = "ts"\nunit = "s"\n[columns.altitude]\nname = "alt"\nunit = "m"\n'
-                                     '[columns.accel_x]\nname = "acc"\nunit = "m/s^2"\n')
-    r = ingest(path, tmp_path / "m.toml")
+    r = ingest(*_three_columns(tmp_path, t, h, a, accel_unit="m/s^2"))
     acc = r.columns["accel_x"]
     assert np.isnan(acc[t >= 20.0]).all() and np.isfinite(acc[t < 19.99]).all()
     assert r.channels["accel_x"]["stopped_at"] == pytest.approx(20.0, abs=0.011)
@@ -230,10 +231,6 @@ def test_a_barometer_jump_on_the_pad_does_not_make_a_log_start_in_flight(tmp_pat
     h = np.where(t > 2, 40.0 * np.clip(t - 2, 0, None) ** 1.5, 0.0)
     h[(t > 0.1) & (t < 0.3)] = 30.0
     a = np.where((t >= 2) & (t < 5), 6.0, np.where(t < 2, 1.0, -0.5)) + 0.002 * np.sin(37 * t)
-    path = tmp_path / "log.csv"
-    path.write_text("t,h,a\n" + "\n".join(f"{x:.3f},{y:.3f},{z:.5f}" for x, y, z in zip(t, h, a)))
-    (tmp_path / "m.toml").write_text('[columns.time]\nname = "t"\nunit = "s"\n[columns.altitude]\nname = "h"\nunit = "m"\n'
-                                     '[columns.accel_x]\nname = "a"\nunit = "g"\n')
-    r = ingest(path, tmp_path / "m.toml")
+    r = ingest(*_three_columns(tmp_path, t, h, a))
     assert r.metadata["liftoff_time"] == pytest.approx(2.0, abs=0.05)
     assert any("taken as a barometer transient on the pad" in w for w in r.warnings), r.warnings

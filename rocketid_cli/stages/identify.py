@@ -49,9 +49,9 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
 def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:
     """Run the plan and passes again without the vehicle's optional [launch] section (without a
     pitch channel its elevation and rail steer the boost fit, the start state and the pad
-    biases); where that
-    moves a parameter by more than its sigma, warn that the result is ill-conditioned on it,
-    and record the figures in the metadata (``launch_sensitivity``)."""
+    biases); where that moves a parameter by more than its sigma and ILL_CONDITIONED, warn
+    that the result is ill-conditioned on it, and record the figures in the metadata
+    (``launch_sensitivity``). The warnings list is the metadata's, so it is appended to."""
     try:
         alt_plan = idplan.plan(flight, replace(vehicle, launch_given=False), tuning, options)
         alt = idpasses.compare(alt_plan)[0] if alt_plan.choice.compare else idpasses.run(alt_plan, alt_plan.candidates[0])
@@ -76,7 +76,6 @@ def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:
                                + ", ".join(f"{p} from {m['with']:.4g} to {m['without']:.4g} ({m['sigmas']:.1f} sigma)"
                                            for p, m in big.items())
                                + " (its elevation and rail steer the start state and the pad biases)")
-    result.metadata["warnings"] = result.warnings
 
 
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,

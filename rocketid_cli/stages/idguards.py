@@ -16,6 +16,7 @@ import numpy as np
 
 from ..core.rules import BIAS_LIMIT, CD_MAX, CLIMB_CHECK, GUARD_Q_FRACTION, INITIAL_FIT
 from ..errors import WorkFailed
+from .idresult import loaded_rows
 
 _UNITS = {"accel_x": "m/s²", "accel_y": "m/s²", "pitch_rate": "rad/s"}
 
@@ -38,8 +39,7 @@ def check(plan, result) -> None:
             # a coarse sensor's offset is a step or two of its resolution
             limit = max(limit, 2.0 * quantum(plan.Z[:, plan.channels.index(ch)]))
         if limit is not None and abs(b["value"]) > limit:
-            how = "estimated in flight" if b["source"] == "estimated in flight" else b["source"]
-            raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({how}), beyond the {limit:g} {_UNITS[ch]} "
+            raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({b['source']}), beyond the {limit:g} {_UNITS[ch]} "
                              f"a sensor of its class shows: the channel's offset, unit or sign is wrong, or the model does not "
                              f"fit this flight and the bias took up the difference; no output written (if the offset is real, "
                              f"give it in the column map's offset)", file=plan.source)
@@ -59,8 +59,7 @@ def quantum(y) -> float:
 
 def _check_drag(plan, cols):
     t, cd = plan.t, cols["cd"]
-    rho_v2 = np.square(cols["velocity"])  # the dynamic pressure's shape (the density changes less)
-    strong = np.isfinite(cd) & (rho_v2 >= GUARD_Q_FRACTION * np.nanmax(rho_v2))
+    strong, _ = loaded_rows(cols, plan.airframe.site_altitude)
     if not strong.any():
         return
     med = float(np.median(cd[strong]))

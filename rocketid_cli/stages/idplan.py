@@ -154,12 +154,12 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     h0_site = float(np.median(h_win[np.isfinite(h_win)][:INITIAL_SAMPLES]))
     readings = dict(win.channels)
     shift = None
-    early_warnings = []
+    warnings = []
     at_limit = boost is not None and boost.delay >= BOOST_LAGS[-1] - 1e-9
     if at_limit and options.estimate_bias is not False:
-        early_warnings.append(f"the barometer's delay fitted to the boost reached the search's limit ({BOOST_LAGS[-1]:.2f} s): "
-                              "it is no measured delay (the barometer and the accelerometer disagree in the boost), so it "
-                              "was not applied")
+        warnings.append(f"the barometer's delay fitted to the boost reached the search's limit ({BOOST_LAGS[-1]:.2f} s): "
+                        "it is no measured delay (the barometer and the accelerometer disagree in the boost), so it "
+                        "was not applied")
     if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN and not at_limit \
             and boost.rms < BOOST_LAG_FIT * boost.rms_no_delay:
         # A barometer that lags shows the boost late: the boost fit's delay explains the climb
@@ -184,7 +184,6 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has_elevator or m == "drag" or not p.endswith("delta_e"))
               for m in models}
     priors = {m: {p: _prior(p, tuning, table, mach0) for p in params[m]} for m in models}
-    warnings = early_warnings
     elevator = fill_gaps(t, win.channels["elevator"]) if has_elevator else np.zeros(t.size)
     reversals = inputs.elevator_reversals(win.channels["elevator"]) if has_elevator else 0.0
     elevator_record = {"smoothing": "off"}

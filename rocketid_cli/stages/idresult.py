@@ -12,7 +12,8 @@ import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
-from ..core.rules import FINAL_DRIFT, GUARD_Q_FRACTION, NOISE_CEILING, CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, HIGH_CORRELATION, LUMPED_FIT, POORLY_IDENTIFIED
+from ..core.rules import (CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, FINAL_DRIFT, GUARD_Q_FRACTION, HIGH_CORRELATION,
+                          LUMPED_FIT, NOISE_CEILING, POORLY_IDENTIFIED)
 from .idpasses import fast_elevator_text
 from .idplan import REMOVED
 from .idread import UNITS
@@ -145,15 +146,22 @@ def nis_stretch(t, nis, m, span):
     return best
 
 
-def loaded_drag(columns_, site_altitude) -> dict | None:
-    """The drag coefficient over the loaded coast (dynamic pressure at least GUARD_Q_FRACTION of
-    its peak): median, 5th and 95th percentile, the Mach range, and the dynamic pressure at the
-    window's end as a fraction of the peak."""
-    v, h, cd, mach = (np.asarray(columns_[c]) for c in ("velocity", "altitude", "cd", "mach"))
+def loaded_rows(columns_, site_altitude):
+    """Return (the rows of the loaded coast, where the drag coefficient is finite and the
+    dynamic pressure at least GUARD_Q_FRACTION of its peak; the dynamic pressure, Pa)."""
+    v, h = np.asarray(columns_["velocity"]), np.asarray(columns_["altitude"])
     q = 0.5 * isa(h + site_altitude)[2] * v**2
-    strong = np.isfinite(cd) & (q >= GUARD_Q_FRACTION * np.nanmax(q))
+    return np.isfinite(columns_["cd"]) & (q >= GUARD_Q_FRACTION * np.nanmax(q)), q
+
+
+def loaded_drag(columns_, site_altitude) -> dict | None:
+    """The drag coefficient over the loaded coast (:func:`loaded_rows`): median, 5th and 95th
+    percentile, the Mach range, and the dynamic pressure at the window's end as a fraction of
+    the peak."""
+    strong, q = loaded_rows(columns_, site_altitude)
     if not strong.any():
         return None
+    cd, mach = np.asarray(columns_["cd"]), np.asarray(columns_["mach"])
     p5, med, p95 = (float(x) for x in np.percentile(cd[strong], [5, 50, 95]))
     return {"median": med, "p5": p5, "p95": p95, "mach_min": float(mach[strong].min()), "mach_max": float(mach[strong].max()),
             "q_fraction": GUARD_Q_FRACTION, "end_q_fraction": float(q[-1] / np.nanmax(q))}

@@ -136,7 +136,7 @@ def parse_map(text: str, source: str) -> ColumnMap:
             raise InputError(f"unknown key '{key}'; expected only [columns.<name>] tables", file=source)
     cols = data.get("columns")
     if not isinstance(cols, dict) or not cols:
-        raise InputError("no [columns.<name>] tables; expected at least time, altitude and accel_x", file=source)
+        raise InputError("no [columns.<name>] tables; expected at least time and altitude", file=source)
     out = {}
     for canonical, table in cols.items():
         if canonical not in CANONICAL:
@@ -189,9 +189,9 @@ def parse_map(text: str, source: str) -> ColumnMap:
             time=own_time,
             time_factor=time_factor,
         )
-    for required in ("time", "altitude", "accel_x"):
+    for required in ("time", "altitude"):
         if required not in out:
-            raise InputError(f"the map has no [columns.{required}]; time, altitude and accel_x are required", file=source)
+            raise InputError(f"the map has no [columns.{required}]; time and altitude are required", file=source)
     return ColumnMap(source=source, columns=out)
 
 

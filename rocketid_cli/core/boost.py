@@ -24,8 +24,10 @@ from typing import NamedTuple
 import numpy as np
 
 from .eom import point_mass
+from .events import climb_rate
 from .rk4 import rk4_step
-from .rules import (BOOST_ANGLE_WINDOW_DEG, BOOST_ANGLES_DEG, BOOST_LAGS, BOOST_MIN_SPEED, BOOST_TURN_SPEED)
+from .rules import (BOOST_ANGLE_WINDOW_DEG, BOOST_ANGLES_DEG, BOOST_LAGS, BOOST_MIN_SPEED, BOOST_TURN_SPEED, GRAVITY_TURN_MIN_CLIMB,
+                    GRAVITY_TURN_SPAN)
 
 
 class BoostFit(NamedTuple):
@@ -94,3 +96,28 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
     if x[1, c] <= BOOST_MIN_SPEED:
         return None
     return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step)
+
+
+def gravity_turn(t, altitude, liftoff, t_start, launch_angle, rail_length=None, site_altitude=0.0):
+    """Return the flight path (rad) at ``t_start`` from the altitude alone: the zero-lift path
+    turns as dgamma/dt = -(g/V - V/r) cos(gamma) with V = (dh/dt) / sin(gamma), where
+    dh/dt is the barometer's climb rate (:func:`.events.climb_rate`), from ``launch_angle``
+    (rad) once the vehicle has left the rail (``rail_length`` m along it, else at
+    BOOST_TURN_SPEED). Thrust and drag act along the path, so the turn needs neither; None
+    where the climb holds too few readings."""
+    sel = (t >= liftoff) & (t <= t_start) & np.isfinite(altitude)
+    ts, h = t[sel], altitude[sel]
+    if ts.size < 10:
+        return None
+    before = (t < liftoff) & np.isfinite(altitude)
+    h0 = float(np.median(altitude[before])) if before.any() else float(h[0])
+    climb = climb_rate(ts, h, GRAVITY_TURN_SPAN)
+    gamma = float(launch_angle)
+    for i in range(1, ts.size):
+        sin_g = np.sin(gamma)
+        off_rail = (h[i] - h0) / sin_g >= rail_length if rail_length is not None else climb[i] / sin_g > BOOST_TURN_SPEED
+        if off_rail and np.isfinite(climb[i]) and climb[i] > GRAVITY_TURN_MIN_CLIMB:
+            v = climb[i] / sin_g
+            _, _, dgamma = point_mass(h[i], v, gamma, 0.0, 0.0, 1.0, site_altitude)
+            gamma = float(np.clip(gamma + dgamma * (ts[i] - ts[i - 1]), 0.05, np.pi / 2))
+    return gamma

@@ -83,6 +83,48 @@ def detect_burnout(t, accel_x, liftoff):
     return float(t[k])
 
 
+def climb_rate(t, altitude, span=0.5):
+    """Return dh/dt (m/s) at every sample: the slope of a local straight-line fit to the
+    finite altitudes within ``span`` s either side (NaN where fewer than 3 samples)."""
+    ok = np.isfinite(altitude)
+    ts, h = t[ok], altitude[ok]
+    out = np.full(t.shape, np.nan)
+    if ts.size < 3:
+        return out
+    # Running sums over the window [t - span, t + span] give each local least-squares slope at once.
+    lo = np.searchsorted(ts, ts - span)
+    hi = np.searchsorted(ts, ts + span, side="right")
+    tc = ts - ts[0]
+    cs = lambda y: np.concatenate([[0.0], np.cumsum(y)])  # noqa: E731
+    n, st, sh, stt, sth = hi - lo, cs(tc), cs(h), cs(tc * tc), cs(tc * h)
+    s_t, s_h = st[hi] - st[lo], sh[hi] - sh[lo]
+    s_tt, s_th = stt[hi] - stt[lo], sth[hi] - sth[lo]
+    den = n * s_tt - s_t**2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slope = np.where((n >= 3) & (den > 0), (n * s_th - s_t * s_h) / den, np.nan)
+    out[ok] = slope
+    return out
+
+
+def detect_burnout_altitude(t, altitude, liftoff, apogee_time=None):
+    """Return the burnout time (s) from the altitude alone, or None: where the climb rate
+    (:func:`climb_rate`) is greatest in the first half of the climb from liftoff to apogee.
+    The speed peaks where the thrust falls to the drag and weight, in the motor's tail-off;
+    a motor burns for less than half the climb, and a barometer's jumps near Mach 1 or at
+    apogee must not read as the peak."""
+    if liftoff is None or altitude is None:
+        return None
+    up = t >= liftoff
+    if apogee_time is not None:
+        up &= t <= liftoff + 0.5 * (apogee_time - liftoff)
+    v = climb_rate(t, altitude)
+    v = np.where(up, v, np.nan)
+    if not np.isfinite(v).any():
+        return None
+    k = int(np.nanargmax(v))
+    return float(t[k]) if t[k] > liftoff else None
+
+
 def detect_apogee(t, altitude):
     """Return (apogee time s, apogee altitude m) or (None, None) without altitude."""
     if altitude is None or not np.isfinite(altitude).any():

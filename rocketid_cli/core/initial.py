@@ -51,7 +51,7 @@ def pad_biases(t, channels, liftoff, wanted, noise, elevation=None) -> dict:
     return out
 
 
-def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None):
+def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None, elevation=(None, None)):
     """Return (x0, one sigma) of the dynamic states at the window's first sample from its
     readings up to sample ``k1`` (``t`` and ``channels`` over the window): [h, V, gamma] for
     the drag model, else [h, V, phi, alpha, omega].
@@ -59,7 +59,9 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     h and dh/dt come from a quadratic fit to the altitude; V from the speed channel, else from
     the boost fit (:class:`.boost.BoostFit`, which also gives gamma where there is no pitch
     channel), else from the climb rate over the sine of the flight path (from the pitch, or
-    from the zero-lift dh²/dt² = a_x sin(gamma) - g); gamma from dh/dt and V.
+    from the zero-lift dh²/dt² = a_x sin(gamma) - g, or, with the altitude alone, from
+    ``elevation``: (the launch elevation in rad, its one sigma), the flight path the boost
+    left); gamma from dh/dt and V.
     """
     h = channels["altitude"]
     sel = slice(0, max(k1, 4))
@@ -88,9 +90,16 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     if v0 is None:
         if pitch0 is not None:
             sin_g = np.sin(pitch0 - (alpha0 or 0.0))
-        else:  # zero-lift: hddot = a_x sin(gamma) - g
+        elif "accel_x" in channels and np.isfinite(channels["accel_x"][sel]).any():  # zero-lift: hddot = a_x sin(gamma) - g
             a0 = float(np.nanmedian(channels["accel_x"][sel]))
             sin_g = (hddot + G0) / a0 if a0 < DECELERATING else COAST_SIN_GAMMA
+        elif elevation[0] is not None:  # the altitude alone: the boost leaves the path near the launch elevation
+            gamma0, sig_g = elevation
+            v0 = max(abs(hdot) / max(np.sin(gamma0), MIN_SIN_GAMMA), MIN_START_SPEED)
+            sig_v = max(v0 * sig_g / max(np.tan(gamma0), MIN_SIN_GAMMA), CLIMB_SPEED_SIGMA[1])
+            return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, sig_g])
+        else:
+            sin_g = COAST_SIN_GAMMA
         sin_g = float(np.clip(sin_g, MIN_SIN_GAMMA, 1.0))
         v0 = max(abs(hdot) / sin_g, MIN_START_SPEED)
         sig_v = max(CLIMB_SPEED_SIGMA[0] * abs(hdot) / sin_g, CLIMB_SPEED_SIGMA[1])

@@ -88,6 +88,12 @@ MIN_SIN_GAMMA = 0.15  # the least sine of the flight path the climb rate is divi
 DECELERATING = -0.5  # m/s²: an axial reading under this is a coast's drag, from which the flight path follows
 COAST_SIN_GAMMA = 0.9  # the sine of the flight path assumed where neither pitch nor drag gives it
 INITIAL_SAMPLES = 3  # readings whose median starts a logged state
+# rad, one sigma of the flight path at the window's start from the launch elevation alone (an
+# altimeter-only log), by whether the vehicle file gives the elevation: the boost turns the path
+# a few degrees, and the default elevation is a guess
+ALTITUDE_ONLY_PATH_SIGMA = {True: 0.05, False: 0.15}
+GRAVITY_TURN_SPAN = 0.25  # s either side of a sample over which the boost's climb rate is fitted
+GRAVITY_TURN_MIN_CLIMB = 5.0  # m/s: a slower climb rate is too noisy to turn the path by
 INITIAL_ALPHA_LIMIT = 0.1  # rad: |alpha| from pitch minus flight path is clipped here
 
 # --- the boost fit and the barometer's delay --------------------------------------------------
@@ -106,6 +112,7 @@ DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag o
 # Guards: a result past one of these is refused (stages/idguards.py).
 CD_MAX = 3.0  # a drag coefficient above this is no rocket's (a flat plate's is 1.2; open air brakes double a body's)
 GUARD_Q_FRACTION = 0.2  # the drag coefficient is judged where the dynamic pressure is at least this fraction of its peak
+GUARD_BAD_FRACTION = 0.05  # ... and refused where more than this fraction of those rows is out of range
 ILL_CONDITIONED = 0.02  # a parameter that an optional vehicle key moves by more than its sigma and this fraction
 FINAL_DRIFT = 0.3  # a drag model's final cd0 this far off its loaded median is warned of (the end carries little drag)
 # A bias past these (one sensor's offset after its pad calibration) is a wrong offset, unit or

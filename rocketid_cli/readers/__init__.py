@@ -10,10 +10,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
-from . import altos
+from . import altos, eggtimer, stratologger
 from .rawlog import RawLog, read_csv, read_parquet
 
-FORMATS = (altos,)
+FORMATS = (altos, stratologger, eggtimer)
 
 
 def read_log(path) -> RawLog:

@@ -16,7 +16,6 @@ corrupt still ingests on its high-g accelerometer.
 from __future__ import annotations
 
 from ..colmap import ColumnMap, parse_map
-from ..errors import InputError
 
 NAME = "AltOS CSV"
 # Names only AltOS's CSV export writes (AltosCSV: general, radio, flight state, basic sensors and
@@ -79,7 +78,7 @@ def column_maps(header) -> tuple[ColumnMap, dict]:
     The altitude is ``height`` (above the pad), else the ``pressure``; the axial acceleration is
     the IMU's ``accel_x`` where the log has the pitch-plane IMU channels (with the pad-zeroed
     ``acceleration`` as its fallback), else ``acceleration`` + g. A log with neither (an
-    EasyMini, a barometer only) is refused: identification needs the axial acceleration."""
+    EasyMini, a barometer only) maps the altitude alone."""
     names = _names(header)
     base = _TIME + (_HEIGHT if "height" in names else _PRESSURE)
     axial = parse_map(base + _AXIAL, "AltOS built-in map") if "acceleration" in names else None
@@ -88,5 +87,4 @@ def column_maps(header) -> tuple[ColumnMap, dict]:
         return imu, ({"accel_x": axial.columns["accel_x"]} if axial is not None else {})
     if axial is not None:
         return axial, {}
-    raise InputError("an AltOS export without an accelerometer (no 'acceleration' or 'accel_x' column); identification "
-                     "needs the axial acceleration")
+    return parse_map(base, "AltOS built-in map"), {}

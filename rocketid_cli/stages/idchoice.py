@@ -14,7 +14,7 @@ from ..core.atmosphere import isa
 from ..core.rules import (BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR,
                           CORRELATION_Q, MIN_WINDOW, SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN,
                           TRANSIENT_SEARCH)
-from ..errors import InputError, UsageError, WorkFailed
+from ..errors import InputError, UsageError
 
 
 @dataclass(frozen=True)
@@ -61,17 +61,24 @@ def detect_window(flight, start=None, end=None) -> Window:
     """Return the unpowered segment: from BURNOUT_MARGIN after burnout (past a barometer
     transient there) to the end of useful data (the accelerometer's last reading, an ejection
     shock, the speed falling under SLOW_SPEED, or the log's end, whichever comes
-    first); ``start`` and ``end`` (s) override."""
-    t, ax, h = flight.time, flight.channels["accel_x"], flight.channels["altitude"]
+    first; without an accelerometer over the coast, the barometric apogee); ``start`` and
+    ``end`` (s) override. Without an accelerometer, burnout is the climb rate's peak."""
+    t, h = flight.time, flight.channels["altitude"]
+    ax = flight.channels.get("accel_x", np.full(t.size, np.nan))
     reasons = []
     burnout = None
     if start is None:
         burnout = flight.meta.get("burnout_time")
         if burnout is None:
-            burnout = events.detect_burnout(t, ax, events.detect_liftoff(t, ax, h))
+            liftoff = events.detect_liftoff(t, flight.channels.get("accel_x"), h)
+            burnout = events.detect_burnout(t, flight.channels.get("accel_x"), liftoff)
+            if burnout is None and not flight.has("accel_x"):
+                burnout = events.detect_burnout_altitude(t, h, liftoff, float(t[int(np.nanargmax(h))]))
         if burnout is None:
-            raise InputError("no burnout found in the telemetry (no sustained deceleration after a boost); pass --start",
-                             file=flight.path, column="accel_x")
+            what = ("no sustained deceleration after a boost" if flight.has("accel_x")
+                    else "no climb whose rate peaks after a liftoff")
+            raise InputError(f"no burnout found in the telemetry ({what}); pass --start", file=flight.path,
+                             column="accel_x" if flight.has("accel_x") else "altitude")
         start = burnout + BURNOUT_MARGIN
         reasons.append(f"start {BURNOUT_MARGIN:g} s after burnout at {burnout:.2f} s")
         # A barometer often reads a transient at burnout (the wake, ejection, airbrakes): the
@@ -90,12 +97,13 @@ def detect_window(flight, start=None, end=None) -> Window:
         end, why = float(t[-1]), "end of the log"
         apogee_t = float(t[int(np.nanargmax(h))])
         seen = np.flatnonzero(np.isfinite(ax))
-        if seen.size and t[seen[-1]] < start + MIN_WINDOW:
-            raise WorkFailed(f"accel_x's last reading is at {t[seen[-1]]:.2f} s, before the coast's window could hold "
-                             f"{MIN_WINDOW:g} s (from {start:.2f} s): the coast has no axial accelerometer, and the drag "
-                             "is identified from it (identification from the altitude alone is not supported); no output "
-                             "written", file=flight.path, column="accel_x")
-        if seen.size and t[seen[-1]] < end:
+        if seen.size == 0 or t[seen[-1]] < start + MIN_WINDOW:
+            # No accelerometer over the coast (an altimeter, or one that stopped): the drag
+            # comes from the altitude alone, up to the barometric apogee, where the parachute
+            # that no channel shows would follow.
+            if apogee_t < end:
+                end, why = apogee_t, f"the barometric apogee at {apogee_t:.2f} s (the altitude is the only channel)"
+        elif t[seen[-1]] < end:
             # the accelerometer stops (a logger that stops or zeroes it in its recovery state)
             end, why = float(t[seen[-1]]), f"the last accel_x reading at {t[seen[-1]]:.2f} s"
         # An ejection charge: a shock above CHUTE_LOAD from shortly before the barometric apogee

@@ -23,10 +23,10 @@ import numpy as np
 
 from ..core import events, idmodels, inputs
 from ..core.atmosphere import isa
-from ..core.boost import BoostFit, fit_boost
+from ..core.boost import BoostFit, fit_boost, gravity_turn
 from ..core.filter import FilterSettings
 from ..core.initial import initial_state, pad_biases
-from ..core.rules import (BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAGS, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
+from ..core.rules import (ALTITUDE_ONLY_PATH_SIGMA, BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAGS, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
                           FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, NOISE_SPAN, PARAM_WALK,
                           PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
 from ..core.stats import fit_noise, mad_noise
@@ -174,8 +174,9 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     # h - tau dh/dt, where the pitch and lift pin the flight path (not in the drag model, whose
     # free flight path takes up a lag). Off with the biases (--no-estimate-bias).
     delays = {"altitude": Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
+    elevation = _altitude_only_path(flight, window, vehicle)
     x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
-                                 noise["altitude"].sigma if "altitude" in noise else 1.0, boost)
+                                 noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation)
     mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     win = Flight(win.path, t, readings, win.meta)  # the window as the filter reads it (the altitude moved back)
@@ -209,7 +210,15 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
             raise UsageError(f"--smooth: the window holds {t.size} steps, too many to keep every covariance "
                              f"({t.size * layout.n**2 * 8 / 1e9:.1f} GB); shorten it with --start/--end or drop --smooth")
         candidates.append(_candidate(layout, priors[m], biases, delays, x_dyn, s_dyn, tuning))
-    speed_from = "velocity channel" if win.has("velocity") else ("boost reconstruction" if boost else "altitude fit")
+    if win.has("velocity"):
+        speed_from = "velocity channel"
+    elif boost:
+        speed_from = "boost reconstruction"
+    elif not win.has("accel_x") and not win.has("pitch"):
+        speed_from = ("altitude fit over the flight path turned from the launch elevation by gravity"
+                      if flight.meta.get("liftoff_time") is not None else "altitude fit over the launch elevation")
+    else:
+        speed_from = "altitude fit"
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
                 elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options)
@@ -262,7 +271,7 @@ def _biases(flight, channels, drag, noise, vehicle, tuning, estimate_bias) -> di
 def _boost(flight, window, vehicle) -> BoostFit | None:
     """The boost fit (:func:`.boost.fit_boost`) from liftoff to burnout, carried to the window's start."""
     liftoff = flight.meta.get("liftoff_time")
-    if liftoff is None:
+    if liftoff is None or not flight.has("accel_x"):
         return None
     burnout = flight.meta.get("burnout_time") or events.detect_burnout(flight.time, flight.channels["accel_x"], liftoff)
     if burnout is None:
@@ -271,6 +280,21 @@ def _boost(flight, window, vehicle) -> BoostFit | None:
     rail = vehicle.launch.rail_length if vehicle.launch_given else None
     return fit_boost(flight.time, flight.channels["accel_x"], flight.channels["altitude"], liftoff, burnout, window.start,
                      vehicle.site_altitude, elevation, rail)
+
+
+def _altitude_only_path(flight, window, vehicle):
+    """(gamma, one sigma) rad at the window's start for a log whose only channel is the
+    altitude: the launch elevation turned by gravity over the climb (:func:`.boost.gravity_turn`)
+    where the log holds its liftoff, else the elevation itself."""
+    elevation = np.radians(vehicle.launch.elevation_deg)
+    sigma = ALTITUDE_ONLY_PATH_SIGMA[vehicle.launch_given]
+    liftoff = flight.meta.get("liftoff_time")
+    if liftoff is None:
+        return elevation, sigma
+    rail = vehicle.launch.rail_length if vehicle.launch_given else None
+    gamma = gravity_turn(flight.time, flight.channels["altitude"], liftoff, window.start, elevation, rail,
+                         vehicle.site_altitude)
+    return (elevation if gamma is None else gamma), sigma
 
 
 def _prior(p, tuning, table, mach) -> Prior:

@@ -37,7 +37,7 @@ class Flight:
 
 
 def read(path) -> Flight:
-    """Read a telemetry file; refuse one without altitude or axial acceleration readings."""
+    """Read a telemetry file; refuse one without altitude readings."""
     frame, meta = read_table(path, "telemetry")
     channels = {}
     for name in _READ:
@@ -45,8 +45,6 @@ def read(path) -> Flight:
             y = frame[name].to_numpy(dtype=float)
             if np.isfinite(y).any():
                 channels[name] = y
-    for name in ("altitude", "accel_x"):  # required by the schema, and the filter cannot start without readings
-        if name not in channels:
-            raise InputError("no readings (every value is missing); identify needs the altitude and the axial acceleration",
-                             file=path, column=name)
+    if "altitude" not in channels:  # the filter cannot start without it
+        raise InputError("no readings (every value is missing); identify needs the altitude", file=path, column="altitude")
     return Flight(path, frame["time"].to_numpy(dtype=float), channels, meta)

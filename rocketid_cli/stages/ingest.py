@@ -22,7 +22,7 @@ from ..readers import read_log, recognise
 from ..readers.rawlog import RawLog
 from ..tables import input_record, refuse_overwrite, write_table
 
-REQUIRED = ("time", "altitude", "accel_x")
+REQUIRED = ("time", "altitude")  # an altimeter-only log has nothing else
 # Physical ranges (SI): a value outside is reported and treated as missing.
 RANGES = {
     "altitude": (-1000.0, 100000.0),
@@ -209,7 +209,8 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     if cmap is None:
         fmt = recognise(log)
         if fmt is None:
-            raise InputError("no column map given and the log's format is not one rocketid recognises (AltOS CSV); "
+            raise InputError("no column map given and the log's format is not one rocketid recognises (AltOS CSV, "
+                             "PerfectFlite StratoLogger, Eggtimer); "
                              "pass --map MAP.toml (see docs/contract.md, 'Column maps in full')", file=log.source)
         try:
             cmap, fallbacks = fmt.column_maps(log.header)
@@ -296,6 +297,8 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     else:
         liftoff = events.detect_liftoff(t, raw.get("accel_x"), raw["altitude"])
         burnout = events.detect_burnout(t, raw.get("accel_x"), liftoff)
+        if burnout is None and "accel_x" not in raw:  # an altimeter: the climb rate's peak
+            burnout = events.detect_burnout_altitude(t, raw["altitude"], liftoff, apogee_time)
         if liftoff is None:
             warnings.append(f"{log.source}: no liftoff found (no sustained 2 g, no sustained 20 m climb)")
     gaps = events.find_gaps(t)

@@ -123,10 +123,12 @@ def test_altos_exports_are_recognised_by_their_columns(tmp_path, shape):
     assert {"time", "altitude", "accel_x"} <= set(r.columns)
 
 
-def test_an_altos_export_without_an_accelerometer_is_refused_by_name(tmp_path):
-    from rocketid_cli.errors import InputError
-
+def test_an_altos_export_without_an_accelerometer_is_read_as_an_altimeter(tmp_path):
+    # An EasyMini writes the barometer alone: the telemetry holds the altitude, and the events
+    # come from it (burnout where the climb rate peaks).
     path = _altos_shape(tmp_path, "easymini", ["version", "serial", "flight", "time", "state", "state_name", "pressure",
                                                "altitude", "height", "speed"])
-    with pytest.raises(InputError, match="an AltOS export without an accelerometer"):
-        ingest(path)
+    r = ingest(path)
+    assert set(r.columns) == {"time", "altitude"}
+    assert abs(r.metadata["apogee"] / 3898.0 - 1) < 0.02, r.metadata["apogee"]
+    assert r.metadata["liftoff_time"] < r.metadata["burnout_time"] < r.metadata["apogee_time"]

@@ -36,7 +36,8 @@ def test_schema_declares_every_contract_column():
                  "true_altitude", "true_velocity", "true_pitch", "true_alpha", "true_pitch_rate", "true_elevator",
                  "true_cl", "true_cd", "true_cm", "true_mach", "true_thrust"):
         assert s.column(name) is not None, name
-    assert [c for c in s.columns.values() if c.required] == [s.columns["time"], s.columns["altitude"], s.columns["accel_x"]]
+    # An altimeter-only log has nothing but these two (docs/contract.md departs from the shared contract here).
+    assert [c for c in s.columns.values() if c.required] == [s.columns["time"], s.columns["altitude"]]
 
 
 def _write_raw(path, meta):
@@ -83,7 +84,7 @@ def test_not_parquet_and_missing_files_are_named(tmp_path):
     "edit,message",
     [
         (lambda c: c.update(wind=c["time"]), "column 'wind': column not in schema telemetry/1"),
-        (lambda c: c.pop("accel_x"), "column 'accel_x': required column missing"),
+        (lambda c: c.pop("altitude"), "column 'altitude': required column missing"),
         (lambda c: c.update(time=np.array([0, 0.1, 0.1, 0.3, 0.4])), "row 2, column 'time': time must be strictly increasing"),
         (lambda c: c.update(time=np.array([0, 0.1, np.nan, 0.3, 0.4])), "row 2, column 'time': time must be finite"),
     ],

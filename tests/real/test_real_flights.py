@@ -133,13 +133,22 @@ def test_jackpot_drag_is_in_the_air_brakes_band(outcomes):
     assert 0.38 <= cd <= 2.5, f"median cd {cd:.3f}"
 
 
-def test_ndrt_is_refused_because_the_accelerometer_stops_after_burnout(outcomes):
-    # The export cut the 400 Hz accelerometer at 4.55 s, 0.6 s after the burnout ingest finds (3.94 s): the coast has
-    # only the 20 Hz barometric altitude, and drag from altitude alone is not supported.
-    done, _ = outcomes("ndrt")
-    assert done.returncode == 1, done.stderr
-    assert "accel_x's last reading is at 4.55 s" in done.stderr and "no axial accelerometer" in done.stderr
-    assert "Traceback" not in done.stderr
+def test_ndrt_identifies_its_coast_from_the_altitude_alone(outcomes):
+    # The export cut the 400 Hz accelerometer at 4.55 s, 0.6 s after the burnout ingest finds
+    # (3.94 s): the coast has only the 20 Hz barometric altitude, so the window runs to the
+    # barometric apogee on it.
+    done, out = outcomes("ndrt")
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(out / "identification.parquet", "identification")
+    assert "barometric apogee" in meta["window"]["reason"], meta["window"]["reason"]
+
+
+@pytest.mark.xfail(strict=True, reason="measured 0.64 of the team's curve (median cd 0.282 against 0.44 at Mach 0.19-0.41): "
+                                       "the coast is the 20 Hz altitude alone, whose horizontal speed comes from the 84 degree "
+                                       "rail and the gravity turn")
+def test_ndrt_drag_follows_the_teams_curve(outcomes):
+    ratio, cd, team, mach = _ratio_case(outcomes, "ndrt")
+    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
 
 
 @pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "lince"])
@@ -185,3 +194,99 @@ def test_the_telemega_drag_holds_without_the_launch_section(outcomes):
     _, meta = read_table(out / "identification.parquet", "identification")
     moved = meta["launch_sensitivity"]["without_launch"]["cd0"]
     assert moved["relative"] <= 0.10, moved
+
+
+# --- the altitude alone: each log with its accelerometer left out of the map -------------------
+
+ALTOS_ALTITUDE = '[columns.time]\nname = "time"\nunit = "s"\n[columns.altitude]\nname = "height"\nunit = "m"\n'
+
+
+def _altitude_map(name) -> str:
+    """The case's map with only its time and altitude (AltOS's 'time' and 'height')."""
+    cmap = CASES[name][1]
+    if cmap is None:
+        return ALTOS_ALTITUDE
+    columns = tomllib.loads((HERE / cmap).read_text())["columns"]
+    return "".join(f"[columns.{k}]\n" + "".join(f"{a} = {json.dumps(b)}\n" for a, b in columns[k].items())
+                   for k in ("time", "altitude"))
+
+
+def _identify(name, d, cmap):
+    log, _, vehicle, _ = CASES[name]
+    cli = [sys.executable, "-m", "rocketid_cli"]
+    ingest = cli + ["ingest", str(LOGS / log), "--vehicle", str(HERE / vehicle), "-o", str(d / "tel.parquet"), "-q"]
+    done = subprocess.run(ingest + (["--map", str(cmap)] if cmap else []), capture_output=True, text=True)
+    if done.returncode:
+        return done
+    return subprocess.run(cli + ["identify", str(d / "tel.parquet"), "-o", str(d / "identification.parquet"), "-q"],
+                          capture_output=True, text=True)
+
+
+@pytest.fixture(scope="module")
+def altitude_only(tmp_path_factory):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            d = tmp_path_factory.mktemp(f"{name}-altitude")
+            (d / "map.toml").write_text(_altitude_map(name))
+            cache[name] = (_identify(name, d, d / "map.toml"), d)
+        return cache[name]
+    return get
+
+
+def _loaded_sigma(d) -> float:
+    """The drag coefficient's one sigma over the loaded coast: the median of its row sigmas."""
+    ident, meta = read_table(d / "identification.parquet", "identification")
+    site = tomllib.loads(meta["vehicle"]["toml"])["site_altitude"]
+    q = 0.5 * isa(ident["altitude"].to_numpy() + site)[2] * ident["velocity"].to_numpy() ** 2
+    return float(np.median(ident["cd0_std"].to_numpy()[q >= 0.2 * q.max()]))
+
+
+AGREE = {  # name: None where the two agree within both sigmas, else the measured figures (docs/accuracy.md)
+    "telemega": "0.363 ± 0.017 from the altitude against 0.283 ± 0.013 with the accelerometer",
+    "telemetrum": "0.365 ± 0.018 from the altitude against 0.217 ± 0.008 with the accelerometer",
+    "jackpot": None,
+    "camoes": "0.840 ± 0.028 from the altitude against 0.599 ± 0.019 with the accelerometer",
+    "genesis": None,
+    "halcyon": "0.285 ± 0.018 from the altitude against 0.200 ± 0.006 with the accelerometer",
+}
+
+
+@pytest.mark.parametrize("name", sorted(AGREE))
+def test_the_altitude_alone_agrees_with_the_accelerometer(outcomes, altitude_only, name, request):
+    if AGREE[name]:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {AGREE[name]}; the altitude's is the one "
+                                                                 "nearer the team's curve"))
+    done, d = altitude_only(name)
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(d / "identification.parquet", "identification")
+    assert meta["channels"] == ["altitude"] and meta["model"] == "drag"
+    with_accel, out = outcomes(name)
+    assert with_accel.returncode == 0, with_accel.stderr
+    cd_alt, cd_acc = loaded_drag(d, name)[0], loaded_drag(out, name)[0]
+    s_alt, s_acc = _loaded_sigma(d), _loaded_sigma(out)
+    assert abs(cd_alt - cd_acc) <= s_alt + s_acc, f"{cd_alt:.3f} ± {s_alt:.3f} from the altitude, {cd_acc:.3f} ± {s_acc:.3f} with it"
+
+
+ALTITUDE_TEAM = {"telemega": None, "telemetrum": None, "camoes": None,
+                 "genesis": "1.34 (0.736 against 0.55, as with the accelerometer)",
+                 "halcyon": "0.67 (0.285 against 0.425)"}
+
+
+@pytest.mark.parametrize("name", sorted(ALTITUDE_TEAM))
+def test_the_altitude_alone_follows_the_teams_curve(altitude_only, name, request):
+    if ALTITUDE_TEAM[name]:
+        request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {ALTITUDE_TEAM[name]} of the team's curve"))
+    done, d = altitude_only(name)
+    assert done.returncode == 0, done.stderr
+    cd, team, mach = loaded_drag(d, name)
+    assert abs(cd / team - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+
+
+def test_lince_from_the_altitude_alone_is_refused_with_the_reason(altitude_only):
+    # Lince flew to Mach 1.0: its filtered barometer is disturbed through the transonic climb,
+    # and the drag from it goes negative over part of the loaded coast.
+    done, _ = altitude_only("lince")
+    assert done.returncode == 1, done.stderr
+    assert "the altitude alone does not carry the drag there" in done.stderr and "Traceback" not in done.stderr

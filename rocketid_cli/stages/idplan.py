@@ -217,6 +217,11 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     elif not win.has("accel_x") and not win.has("pitch"):
         speed_from = ("altitude fit over the flight path turned from the launch elevation by gravity"
                       if flight.meta.get("liftoff_time") is not None else "altitude fit over the launch elevation")
+        warnings.append(f"the drag comes from the altitude alone: the horizontal speed is not measured, so it rests on the "
+                        f"start's flight path ({np.degrees(x_dyn[2]):.1f} deg, from the launch elevation "
+                        f"{vehicle.launch.elevation_deg:g} deg{'' if vehicle.launch_given else ', the default'}); a path "
+                        f"1 deg off moves cd by about {100 * np.radians(1.0) / max(np.tan(x_dyn[2]), 0.05):.0f} % at the "
+                        "start, more toward apogee")
     else:
         speed_from = "altitude fit"
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)

@@ -1,10 +1,12 @@
-"""Fuzz `rocketid ingest`: mutate sample logs, their column maps and vehicle files, and count
-what the command does with each.
+"""Fuzz `rocketid ingest`: mutate sample and real logs, their column maps and vehicle files, and
+count what the command does with each.
 
     python benchmarks/fuzz_ingest.py [--cases 3000] [--seed 1] [--logs DIR ...]
 
-Each case copies a log with its map and vehicle (the bundled samples, and any `flight.csv` +
-`map.toml` + `vehicle.toml` folders given with --logs), applies one to three random mutations
+Each case copies a log with its map and vehicle (the bundled samples, a StratoLogger and an
+Eggtimer export, the first 3000 lines of each real log in ../shared/flight_logs with the maps
+and vehicles of tests/real where that folder is here, and any `flight.csv` + `map.toml` +
+`vehicle.toml` folders given with --logs; the recognised formats are run without a map), applies one to three random mutations
 (random bytes, truncation, deleted, repeated or swapped lines and columns, unit strings,
 huge and non-finite values, encodings, broken TOML, renamed or missing keys) and runs
 `rocketid ingest` in-process. Outcomes:
@@ -146,8 +148,57 @@ def mutate_toml(data: bytes, rng: random.Random) -> bytes:
     return "".join(lines).encode("utf-8")
 
 
-def sources(extra):
+REAL = Path(__file__).resolve().parents[1] / "tests" / "real"
+REAL_LOGS = Path(__file__).resolve().parents[2] / "shared" / "flight_logs"
+REAL_ROWS = 3000  # lines of each real log kept as a seed (the header, the pad and the boost)
+
+
+def _altimeter_seeds(root: Path) -> list:
+    """A StratoLogger (DataCap) and an Eggtimer export of one climb, each recognised without a map."""
+    t = [i / 20 for i in range(800)]
+    h = [0.0 if x < 1 else (min(x - 1, 3) ** 2 * 40 + max(x - 4, 0) * 240 - 16 * max(x - 4, 0) ** 2) / 0.3048 for x in t]
+    shapes = {"stratologger": "Time\tAltitude\tTemp.\tVoltage\n" + "".join(f"{a:.2f}\t{b:.0f}\t58.7F\t9.6\n" for a, b in zip(t, h)),
+              "eggtimer": "T,Alt,Veloc,FAlt,FVeloc,LDA,N-O,Drogue,Main\n" + "".join(f"{1000 * a:.0f},{b:.0f},0,{b:.1f},0,0,0,0,0\n"
+                                                                                 for a, b in zip(t, h))}
+    out = []
+    for name, text in shapes.items():
+        d = root / name
+        d.mkdir()
+        (d / "flight.csv").write_text(text)
+        (d / "vehicle.toml").write_text('name = "altimeter"\nmass = 10.0\nreference_area = 0.008\nreference_length = 1.5\n'
+                                        'inertia = 2.0\n')
+        out.append(d)
+    return out
+
+
+def _real_seeds(root: Path, logs: Path) -> list:
+    """The real logs of ../shared/flight_logs (the first REAL_ROWS lines of each) with the maps and
+    vehicles of tests/real, where both folders are here."""
+    if not logs.is_dir() or not REAL.is_dir():
+        return []
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("real_flights", REAL / "test_real_flights.py")
+    cases = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cases)
+    out = []
+    for name, (log, cmap, vehicle, _) in cases.CASES.items():
+        d = root / f"real-{name}"
+        d.mkdir()
+        with open(logs / log, "rb") as f:
+            (d / "flight.csv").write_bytes(b"".join(line for _, line in zip(range(REAL_ROWS), f)))
+        if cmap:
+            shutil.copy(REAL / cmap, d / "map.toml")
+        shutil.copy(REAL / vehicle, d / "vehicle.toml")
+        for table in REAL.glob("*.csv"):
+            shutil.copy(table, d / table.name)
+        out.append(d)
+    return out
+
+
+def sources(extra, root: Path, real=REAL_LOGS):
+    """The seed folders: the bundled samples, altimeter exports, the real logs and ``extra``."""
     folders = sorted(p for p in SAMPLES.iterdir() if (p / "flight.csv").is_file())
+    folders += _altimeter_seeds(root) + _real_seeds(root, Path(real))
     for d in extra:
         folders += sorted(p for p in Path(d).iterdir() if (p / "flight.csv").is_file() and (p / "map.toml").is_file())
     return folders
@@ -161,6 +212,8 @@ def run_case(folder: Path, rng: random.Random, work: Path):
     case.mkdir()
     files = {name: (folder / name).read_bytes() for name in ("flight.csv", "map.toml", "vehicle.toml", "aero.csv")
              if (folder / name).is_file()}
+    for table in folder.glob("*_aero.csv"):  # the real vehicles' tables
+        shutil.copy(table, case / table.name)
     what = []
     for _ in range(rng.randint(1, 3)):
         target = rng.choice(["flight.csv", "flight.csv", "map.toml", "vehicle.toml"])
@@ -171,11 +224,13 @@ def run_case(folder: Path, rng: random.Random, work: Path):
         (case / name).write_bytes(data)
     before = {name: (case / name).read_bytes() for name in files}
     out = case / "telemetry.parquet"
-    result = CliRunner().invoke(app, ["ingest", str(case / "flight.csv"), "--map", str(case / "map.toml"), "--vehicle",
+    mapped = ["--map", str(case / "map.toml")] if "map.toml" in files else []  # else recognised by its header
+    result = CliRunner().invoke(app, ["ingest", str(case / "flight.csv"), *mapped, "--vehicle",
                                       str(case / "vehicle.toml"), "-o", str(out), "--quiet"])
     err = result.stderr
     changed = [n for n in files if (case / n).read_bytes() != before[n]]
-    left = sorted(p.name for p in case.iterdir() if p.name not in files and (result.exit_code != 0 or p != out))
+    left = sorted(p.name for p in case.iterdir() if p.name not in files and not p.name.endswith("_aero.csv")
+                  and (result.exit_code != 0 or p != out))
     desc = f"{folder.name}: {', '.join(what)}"
     if changed or left:
         return "defect", desc, f"inputs changed {changed}, left behind {left}; " + err
@@ -194,10 +249,10 @@ def run_case(folder: Path, rng: random.Random, work: Path):
 
 def fuzz(cases: int, seed: int, extra=(), progress=None) -> dict:
     rng = random.Random(seed)
-    folders = sources(extra)
     counts = {"ok": 0, "refused": 0, "defect": 0}
     defects = []
-    with tempfile.TemporaryDirectory() as d:
+    with tempfile.TemporaryDirectory() as d, tempfile.TemporaryDirectory() as seeds:
+        folders = sources(extra, Path(seeds))
         for i in range(cases):
             outcome, desc, err = run_case(rng.choice(folders), random.Random(rng.getrandbits(64)), Path(d))
             counts[outcome] += 1

@@ -7,6 +7,7 @@ that ``rocketid --help`` stays fast.
 from __future__ import annotations
 
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Optional
 
@@ -71,6 +72,30 @@ def _root(
     Every table is Parquet in SI units (docs/contract.md). Bad input exits 2 with one line on
     stderr; work that could not be done exits 1.
     """
+
+
+# s to compile every kernel once on a two-core machine (rocketid warm, measured: docs/speed.md)
+COMPILE_SECONDS = 40
+
+
+@contextmanager
+def _kernels(quiet: bool, command: str, uses=None):
+    """Around a command that runs the compiled kernels: say what the kernel cache did where it
+    could not be used as configured, and that this first run compiles; mark the cache once
+    the command has succeeded. ``uses``: the commands whose kernels it runs (default: its own)."""
+    from .core import jit
+
+    uses = uses or (command,)
+    cold = not all(jit.is_warm(u) for u in uses)
+    if not quiet:
+        if jit.CACHE_NOTE:
+            print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
+        if cold:
+            print(f"{command}: compiling the numeric kernels once (about {COMPILE_SECONDS} s on two cores); later runs load "
+                  "them in a fraction of a second (`rocketid warm` compiles them ahead)", file=sys.stderr, flush=True)
+    yield
+    if cold:
+        jit.mark_warm(*uses)
 
 
 def _fail(message: str, code: int) -> None:
@@ -182,7 +207,7 @@ def identify(
         from .progress import Progress
         from .stages import identify as stage
 
-        with Progress("identify", quiet) as progress:
+        with _kernels(quiet, "identify"), Progress("identify", quiet) as progress:
             result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth)
         _identify_summary(quiet, result, output)
 
@@ -309,12 +334,12 @@ def run(
         paths = stage.expand(logs) if logs else [stage.sample_log()]
         options = {"model": model, "start": start, "end": end, "tuning_path": tuning}
         if len(paths) == 1:
-            with Progress(f"run {paths[0].name}", quiet) as progress:
+            with _kernels(quiet, "run", ("identify",)), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
             _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet")
             _say(quiet, f"wrote {out_dir}: telemetry, identification and reconstruction tables, report.html, report.md, metrics.json")
             return
-        with Progress(f"run {len(paths)} flights", quiet) as progress:
+        with _kernels(quiet, "run", ("identify",)), Progress(f"run {len(paths)} flights", quiet) as progress:
             results = stage.run_many(paths, out_dir, map_file, vehicle, jobs, progress, options)
         failed = [r for r in results if r["error"]]
         for r in failed:
@@ -353,7 +378,7 @@ def campaign(
         if workers is not None and workers < 1:
             raise UsageError(f"--workers: expected 1 or more, got {workers}")
         try:
-            with Progress("campaign", quiet) as progress:
+            with _kernels(quiet, "campaign", ("simulate", "identify")), Progress("campaign", quiet) as progress:
                 done = stage.run(spec, out, scheduler, workers, artefacts, progress)
         except KeyboardInterrupt:
             _fail(f"interrupted; the cases done are kept in {out}/results, and a rerun resumes from them", 130)
@@ -392,7 +417,7 @@ def simulate(
         else:
             v = load_vehicle(vehicle)
             inputs = [input_record(vehicle)] + ([input_record(vehicle.parent / v.aero_table_file)] if v.aero_table_file else [])
-        with Progress("simulate", quiet) as progress:
+        with _kernels(quiet, "simulate"), Progress("simulate", quiet) as progress:
             result = stage.run(output, v, inputs, seed=seed, rate_hz=rate, truth_scale=truth_scale, excitation=excitation,
                                progress=progress)
         _warn(quiet, result.warnings)
@@ -400,6 +425,38 @@ def simulate(
         _say(quiet, f"wrote {output}: {len(result.columns['time'])} samples at {result.metadata['sensors']['rate_hz']:g} Hz, "
                     f"apogee {s['apogee']:.0f} m at {s['apogee_time']:.1f} s, burnout {s['burnout_time']:.2f} s, "
                     f"coast {s['coast_duration']:.1f} s, max coast load factor {s['coast_max_load_factor']:.2f} g")
+
+    _guard(debug, work)
+
+
+@app.command(cls=_Command)
+def warm(
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Compile the numeric kernels into the cache now, so that the first real run does not wait.
+
+    \b
+    Example:
+      rocketid warm    (once after installing; a fresh clone of the same version reuses the cache)
+    """
+
+    def work():
+        import time
+
+        from .core import jit
+        from .stages import warm as stage
+
+        if not quiet and jit.CACHE_NOTE:
+            print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
+        was = all(jit.is_warm(c) for c in stage.COMMANDS)
+        _say(quiet, "warm: " + ("the cache already holds the kernels; loading them" if was else
+                                f"compiling the numeric kernels (about {COMPILE_SECONDS} s on two cores)"))
+        t0 = time.monotonic()
+        stage.warm()
+        jit.mark_warm(*stage.COMMANDS)
+        where = jit.CACHE_DIR if jit.CACHE_DIR is not None else "memory only (no writable cache folder)"
+        _say(quiet, f"warm: done in {time.monotonic() - t0:.1f} s; the kernels are in {where}")
 
     _guard(debug, work)
 

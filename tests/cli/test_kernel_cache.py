@@ -1,0 +1,173 @@
+"""The compiled kernels' cache in every situation a user's machine may be in: a fresh clone of
+the same sources elsewhere, a cache folder or home that cannot be written, a read-only
+pre-filled cache, a read-only install. Each runs, says once what it did, and never crashes.
+
+Root writes through file permissions, so "cannot be written" is made here by a path under a
+regular file (which no user can create a folder in); the read-only cases by permissions run
+only for a user that permissions bind.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rocketid_cli.core import jit
+
+ROOT = Path(__file__).resolve().parents[2]
+# A small kernel, compiled and called in a child process with the environment under test.
+PROBE = ("from rocketid_cli.core import jit, atmosphere\n"
+         "print(repr(str(jit.CACHE_DIR)), repr(jit.CACHE_NOTE))\n"
+         "print(atmosphere.isa_point(1000.0)[2])\n")
+
+
+def _env(**over):
+    env = {k: v for k, v in os.environ.items() if k not in ("ROCKETID_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    env.update({k: str(v) for k, v in over.items()})
+    return env
+
+
+def _probe(env, cwd=ROOT, path=None):
+    if path is not None:
+        env = {**env, "PYTHONPATH": str(path)}
+    return subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True, env=env, cwd=cwd)
+
+
+def _blocked(tmp_path) -> Path:
+    """A folder path that cannot be created: its parent is a regular file."""
+    (tmp_path / "file").write_text("not a folder")
+    return tmp_path / "file" / "cache"
+
+
+def _tmp(tmp_path, usable=True) -> Path:
+    """A temporary directory for the child (TMPDIR); unusable for rocketid's fallback where its
+    rocketid-<uid> entry is a regular file."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    if not usable:
+        (tmp / f"rocketid-{os.getuid()}").write_text("not a folder")
+    return tmp
+
+
+def test_a_fresh_copy_of_the_same_sources_reuses_the_cache(tmp_path):
+    # The cache is named by the sources' content: a copy elsewhere, with new file times, finds
+    # the same folder, and the kernels' stamp is that digest, not a path or a time.
+    copy = tmp_path / "clone"
+    shutil.copytree(ROOT / "rocketid_cli", copy / "rocketid_cli", ignore=shutil.ignore_patterns("__pycache__"))
+    done = _probe(_env(ROCKETID_CACHE_DIR=tmp_path / "cache"), cwd=tmp_path, path=copy)
+    assert done.returncode == 0, done.stderr
+    assert str(tmp_path / "cache" / jit.DIGEST) in done.stdout and "None" in done.stdout.splitlines()[0]
+    index = list((tmp_path / "cache" / jit.DIGEST).glob("atmosphere.isa_point-*.nbi"))
+    assert index, "the kernel was not cached"
+    before = index[0].stat().st_mtime_ns
+    again = _probe(_env(ROCKETID_CACHE_DIR=tmp_path / "cache"), cwd=tmp_path)  # the repository's own copy
+    assert again.returncode == 0, again.stderr
+    assert index[0].stat().st_mtime_ns == before, "the repository's copy recompiled instead of loading the clone's kernel"
+
+
+def test_a_cache_folder_that_cannot_be_written_falls_back_to_a_temporary_one(tmp_path):
+    done = _probe(_env(ROCKETID_CACHE_DIR=_blocked(tmp_path), TMPDIR=_tmp(tmp_path)))
+    assert done.returncode == 0, done.stderr
+    assert "cannot be written: compiling to" in done.stdout and str(tmp_path / "tmp") in done.stdout
+
+
+def test_an_unwritable_home_falls_back_to_a_temporary_folder(tmp_path):
+    done = _probe(_env(HOME=_blocked(tmp_path), TMPDIR=_tmp(tmp_path)))
+    assert done.returncode == 0, done.stderr
+    assert "cannot be written" in done.stdout and str(tmp_path / "tmp") in done.stdout
+
+
+def test_with_no_writable_folder_at_all_the_kernels_compile_in_memory(tmp_path):
+    # A read-only install on a read-only system: numba's own locators raised "cannot cache
+    # function ...: no locator available" at import; now the kernels compile for the run.
+    done = _probe(_env(ROCKETID_CACHE_DIR=_blocked(tmp_path), TMPDIR=_tmp(tmp_path, usable=False)))
+    assert done.returncode == 0, done.stderr
+    assert "'None'" in done.stdout and "compile in memory" in done.stdout
+
+
+def test_the_command_says_once_what_the_cache_did_and_runs(tmp_path):
+    # identify with its cache folder unwritable: the kernels already compiled are copied into
+    # the temporary folder first where the user's cache has them (here, by pre-filling it).
+    tmp = _tmp(tmp_path)
+    fallback = tmp / f"rocketid-{os.getuid()}" / "numba" / jit.DIGEST
+    if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():
+        shutil.copytree(jit.CACHE_DIR, fallback)  # so that the command need not compile
+    tel = tmp_path / "tel.parquet"
+    sample = ROOT / "rocketid_cli" / "sample_logs" / "paper-10hz"
+    env = _env(ROCKETID_CACHE_DIR=_blocked(tmp_path), TMPDIR=tmp)
+    cli = [sys.executable, "-m", "rocketid_cli"]
+    done = subprocess.run(cli + ["ingest", str(sample / "flight.csv"), "--map", str(sample / "map.toml"), "--vehicle",
+                                 str(sample / "vehicle.toml"), "-o", str(tel), "-q"], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    done = subprocess.run(cli + ["identify", str(tel), "-o", str(tmp_path / "id.parquet")], capture_output=True, text=True,
+                          env=env)
+    assert done.returncode == 0, done.stderr
+    notes = [ln for ln in done.stderr.splitlines() if ln.startswith("rocketid: note:")]
+    assert len(notes) == 1 and "cannot be written" in notes[0], done.stderr
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes through read-only permissions")
+def test_a_read_only_prefilled_cache_is_copied_and_used(tmp_path):
+    cache = tmp_path / "cache"
+    first = _probe(_env(ROCKETID_CACHE_DIR=cache))
+    assert first.returncode == 0, first.stderr
+    for p in [cache, *cache.rglob("*")]:
+        p.chmod(0o555 if p.is_dir() else 0o444)
+    try:
+        done = _probe(_env(ROCKETID_CACHE_DIR=cache, TMPDIR=_tmp(tmp_path)))
+    finally:
+        for p in [cache, *cache.rglob("*")]:
+            p.chmod(0o755 if p.is_dir() else 0o644)
+    assert done.returncode == 0, done.stderr
+    assert "its kernels were copied to" in done.stdout
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root writes through read-only permissions")
+def test_a_read_only_install_runs(tmp_path):
+    copy = tmp_path / "site"
+    shutil.copytree(ROOT / "rocketid_cli", copy / "rocketid_cli", ignore=shutil.ignore_patterns("__pycache__"))
+    for p in [copy, *copy.rglob("*")]:
+        p.chmod(0o555 if p.is_dir() else 0o444)
+    try:
+        done = _probe(_env(ROCKETID_CACHE_DIR=tmp_path / "cache"), cwd=tmp_path, path=copy)
+    finally:
+        for p in [copy, *copy.rglob("*")]:
+            p.chmod(0o755 if p.is_dir() else 0o644)
+    assert done.returncode == 0, done.stderr
+
+
+def test_a_prefilled_cache_that_cannot_be_written_is_copied_to_the_fallback(tmp_path, monkeypatch):
+    # The decision itself, in-process, so that it is checked as root too: the user's cache
+    # folder refuses writes (as a read-only one does), and holds kernels.
+    cache = tmp_path / "cache"
+    (cache / jit.DIGEST).mkdir(parents=True)
+    (cache / jit.DIGEST / "eom.kernel-1.py311.nbi").write_bytes(b"index")
+    monkeypatch.setenv("ROCKETID_CACHE_DIR", str(cache))
+    monkeypatch.setattr("tempfile.tempdir", str(_tmp(tmp_path)))
+    real = jit._writable
+    monkeypatch.setattr(jit, "_writable", lambda p: not str(p).startswith(str(cache)) and real(p))
+    folder, note = jit._choose()
+    assert folder == tmp_path / "tmp" / f"rocketid-{os.getuid()}" / "numba" / jit.DIGEST
+    assert (folder / "eom.kernel-1.py311.nbi").read_bytes() == b"index"
+    assert "its kernels were copied to" in note
+
+
+def test_warm_fills_the_cache_and_marks_it(tmp_path):
+    cache = tmp_path / "cache"
+    if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():  # start from the kernels compiled so far, minus the markers
+        shutil.copytree(jit.CACHE_DIR, cache / jit.DIGEST, ignore=shutil.ignore_patterns("complete-*"))
+    env = _env(ROCKETID_CACHE_DIR=cache)
+    done = subprocess.run([sys.executable, "-m", "rocketid_cli", "warm"], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "warm: done in" in done.stdout and str(cache / jit.DIGEST) in done.stdout
+    assert {p.name for p in (cache / jit.DIGEST).glob("complete-*")} == {"complete-simulate", "complete-identify"}
+    # A command whose kernels are marked says nothing about compiling.
+    again = subprocess.run([sys.executable, "-m", "rocketid_cli", "simulate", "-o", str(tmp_path / "f.parquet")],
+                           capture_output=True, text=True, env=env)
+    assert again.returncode == 0, again.stderr
+    assert "compiling" not in again.stderr

@@ -198,10 +198,17 @@ ALL = (
 
 
 def make_all(series):
-    """Yield (key, title, Figure) for every figure the data allow."""
+    """Return [(key, title, Figure)] for every figure the data allow, each drawn once for every
+    format it is written in; the caller closes them (:func:`close_all`)."""
     with plt.rc_context(STYLE):
-        for key, title, fn in ALL:
-            fig = fn(series)
-            if fig is not None:
-                yield key, title, fig
-                plt.close(fig)
+        return [(key, title, fig) for key, title, fn in ALL for fig in [fn(series)] if fig is not None]
+
+
+def style():
+    """The report's matplotlib style, as a context (drawing and saving both read it)."""
+    return plt.rc_context(STYLE)
+
+
+def close_all(figs) -> None:
+    for _, _, fig in figs:
+        plt.close(fig)

@@ -77,19 +77,36 @@ def _svg(fig) -> str:
     return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)  # and the RDF block, with its namespace URIs
 
 
-def write_html(summary, output, generated_at=None):
-    """Write one self-contained HTML file: figures as inline SVG, CSS inline, nothing external."""
+def write_all(summary, outputs, generated_at=None):
+    """Write each of ``outputs``: a .md as Markdown (:func:`write_markdown`), else HTML
+    (:func:`write_html`); the figures are drawn once for all of them."""
+    figs = figures.make_all(summary.series)
+    try:
+        with figures.style():  # saving reads the style too (its SVG ids are salted by it, so the output is repeatable)
+            for output in outputs:
+                (write_markdown if Path(output).suffix.lower() == ".md" else write_html)(summary, output, generated_at, figs)
+    finally:
+        figures.close_all(figs)
+
+
+def write_html(summary, output, generated_at=None, figs=None):
+    """Write one self-contained HTML file: figures as inline SVG, CSS inline, nothing external.
+    ``figs``: the figures already drawn (figures.make_all), else they are drawn here."""
     from markupsafe import Markup
 
-    figs = [{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figures.make_all(summary.series)]
-    html = _env().get_template("report.html.j2").render(figures=figs, **_context(summary, generated_at))
+    if figs is None:
+        return write_all(summary, [output], generated_at)
+    items = [{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figs]
+    html = _env().get_template("report.html.j2").render(figures=items, **_context(summary, generated_at))
     atomic_write(output, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
 
 
-def write_markdown(summary, output, generated_at=None):
+def write_markdown(summary, output, generated_at=None, figs=None):
     """Write Markdown with its figures as PNG files in ``<name>_files/`` beside it."""
+    if figs is None:
+        return write_all(summary, [output], generated_at)
     ctx = _context(summary, generated_at)
-    write_markdown_files(output, figures.make_all(summary.series),
+    write_markdown_files(output, figs,
                          lambda items: _env(markdown=True).get_template("report.md.j2").render(figures=items, **ctx))
 
 

@@ -203,14 +203,15 @@ def _kind(output) -> str:
     return kind
 
 
-def write(summary: Summary, output, generated_at=None) -> None:
-    """Render ``summary`` to ``output``: Markdown for .md, self-contained HTML for .html."""
+def write(summary: Summary, outputs, generated_at=None) -> None:
+    """Render ``summary`` to each of ``outputs``: Markdown for .md, self-contained HTML for .html
+    (the figures drawn once for all)."""
     from ..report import render
 
-    if _kind(output) == ".md":
-        render.write_markdown(summary, Path(output), generated_at)
-    else:
-        render.write_html(summary, Path(output), generated_at)
+    outputs = [outputs] if isinstance(outputs, (str, Path)) else list(outputs)
+    for output in outputs:
+        _kind(output)
+    render.write_all(summary, [Path(o) for o in outputs], generated_at)
 
 
 def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=(), generated_at=None):
@@ -227,8 +228,7 @@ def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=()
     summary = summarise(telemetry_path, id_path, recon_path)
     failed = check(summary.metrics, fail_on)
     with all_or_nothing(written, folders):  # every output or none (a read-only folder for --json left the HTML behind)
-        for output in outputs:
-            write(summary, output, generated_at)
+        write(summary, outputs, generated_at)
         if json_path is not None:
             text = json.dumps(summary.metrics, indent=2, sort_keys=True, default=float)
             atomic_write(json_path, lambda tmp: Path(tmp).write_text(text + "\n", encoding="utf-8"))

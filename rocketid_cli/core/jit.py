@@ -91,6 +91,12 @@ def _choose() -> tuple[Path | None, str | None]:
 
 CACHE_DIR, CACHE_NOTE = _choose()
 
+# LLVM's optimisation level 2 instead of numba's 3, unless NUMBA_OPT says: the kernels run as
+# fast (identify on a 100 Hz log: 0.89 s against 0.88 s) and compile in two thirds of the time
+# (rocketid warm into an empty cache: 84 s against 126 s; docs/speed.md).
+if "NUMBA_OPT" not in os.environ:
+    numba.config.OPT = numba.config._OptLevel(2) if hasattr(numba.config, "_OptLevel") else 2
+
 
 class _ContentLocator(caching._CacheLocator):
     """numba's cache locator for the core's kernels: :data:`CACHE_DIR`, stamped with :data:`DIGEST`."""

@@ -1,0 +1,56 @@
+"""What compiling the numeric kernels costs, and what LLVM's optimisation level buys.
+
+    python benchmarks/compile_cost.py [--levels 3 2 1]
+
+For each optimisation level, in a fresh process with an empty cache folder of its own:
+`rocketid warm` (every kernel compiled, plus the warm-up's own short runs), then the same
+command again with the cache filled, and `identify` on a simulated 100 Hz flight (the best of
+three calls in one process, after a first call). Paired in one script, so the levels are
+compared under the same load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+TIMING = """
+import time
+from rocketid_cli.stages import identify
+identify.identify({path!r})
+best = min((lambda t: (identify.identify({path!r}), time.perf_counter() - t)[1])(time.perf_counter()) for _ in range(3))
+print(best)
+"""
+
+
+def _timed(cmd, env) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, capture_output=True)
+    return time.perf_counter() - t
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--levels", type=int, nargs="+", default=[3, 2, 1])
+    args = ap.parse_args()
+    cli = [sys.executable, "-m", "rocketid_cli"]
+    with tempfile.TemporaryDirectory() as d:
+        flight = Path(d) / "f100.parquet"
+        subprocess.run(cli + ["simulate", "--seed", "3", "--rate", "100", "-o", str(flight), "-q"], check=True)
+        print(f"{'NUMBA_OPT':>9}  {'warm, empty cache':>17}  {'warm, filled':>12}  {'identify 100 Hz (best of 3)':>27}")
+        for level in args.levels:
+            env = {**os.environ, "NUMBA_OPT": str(level), "ROCKETID_CACHE_DIR": str(Path(d) / f"cache{level}")}
+            cold = _timed(cli + ["warm", "-q"], env)
+            filled = _timed(cli + ["warm", "-q"], env)
+            run = subprocess.run([sys.executable, "-c", TIMING.format(path=str(flight))], env=env, check=True,
+                                 capture_output=True, text=True)
+            print(f"{level:>9}  {cold:>15.1f} s  {filled:>10.1f} s  {float(run.stdout.split()[-1]):>25.2f} s")
+
+
+if __name__ == "__main__":
+    main()

@@ -71,7 +71,7 @@ def _context(summary, generated_at):
 
 def _svg(fig) -> str:
     buf = io.StringIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None}, bbox_inches="tight")
+    fig.savefig(buf, format="svg", metadata={"Date": None})
     text = buf.getvalue()
     text = text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: inline in HTML
     return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)  # and the RDF block, with its namespace URIs
@@ -125,7 +125,7 @@ def write_markdown_files(output, figs, render):
         items = []
         for i, (key, title, fig) in enumerate(figs, start=1):
             name = f"figure{i:02d}-{key}.png"
-            fig.savefig(staging / name, format="png", dpi=110, metadata={"Software": None}, bbox_inches="tight")
+            fig.savefig(staging / name, format="png", dpi=110, metadata={"Software": None})
             items.append({"key": key, "title": title, "path": f"{folder_name}/{name}"})
         md = re.sub(r"\n{3,}", "\n\n", render(items))
         if final.exists():

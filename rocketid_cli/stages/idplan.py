@@ -174,7 +174,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     # h - tau dh/dt, where the pitch and lift pin the flight path (not in the drag model, whose
     # free flight path takes up a lag). Off with the biases (--no-estimate-bias).
     delays = {"altitude": Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
-    elevation = _altitude_only_path(flight, window, vehicle)
+    elevation = _altitude_only_path(flight, window, vehicle) if not win.has("accel_x") else (None, None)
     x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
                                  noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation)
     mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])

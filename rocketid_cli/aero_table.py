@@ -12,10 +12,11 @@ from __future__ import annotations
 import csv
 import io
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
-from .core.interp import multilinear
+from .core.interp import grid_data, interpolate_point, multilinear, strides_of
 from .errors import VehicleError, read_text
 
 GRID_COLUMNS = ("mach", "alpha", "elevator")
@@ -36,6 +37,20 @@ class AeroTable:
     def __call__(self, mach, alpha, elevator):
         """Return (..., 4) coefficients (cd, cl, cm, cm_q) at the given points."""
         return multilinear(self.axes, self.values, (mach, alpha, elevator))
+
+    @cached_property
+    def _grid(self):
+        grid, sizes, flat = grid_data(self.axes, self.values)
+        return grid, sizes, strides_of(sizes), flat
+
+    def point(self, mach: float, alpha: float, elevator: float) -> np.ndarray:
+        """Return (4,) coefficients (cd, cl, cm, cm_q) at one point: the same interpolation as
+        calling the table, without re-flattening the grid for each call (an integrator's
+        inner loop)."""
+        grid, sizes, strides, flat = self._grid
+        out = np.empty(flat.shape[1])
+        interpolate_point(grid, sizes, strides, flat, np.array([mach, alpha, elevator], dtype=float), out)
+        return out
 
     def range_warnings(self, mach, alpha, elevator) -> list[str]:
         """Return a warning for each grid column whose range the inputs leave."""

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import eom
-from .atmosphere import isa
+from .atmosphere import isa_point
 from .rk4 import rk4_step
 
 
@@ -41,7 +41,7 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
 
     def f(tt, x):
         h, v = x[0], max(x[1], eom.MIN_SPEED)
-        _, _, rho, sound = isa(h + site)
+        _, _, rho, sound = isa_point(h + site)
         q = 0.5 * rho * v * v
         m = float(np.interp(tt, t, mass))
         de = de_of(tt)

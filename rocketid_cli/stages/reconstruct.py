@@ -34,7 +34,7 @@ def _table_coeffs(vehicle):
     table = vehicle.aero_table
 
     def coeffs(_t, mach, alpha, de, omega, v):
-        c = table(np.array([mach]), np.array([alpha]), np.array([de]))[0]
+        c = table.point(mach, alpha, de)
         return float(c[1]), float(c[0]), float(aero.damped_moment(c[2], c[3], omega, v, vehicle.reference_length))
 
     return coeffs

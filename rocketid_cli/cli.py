@@ -74,8 +74,9 @@ def _root(
     """
 
 
-# s to compile every kernel once on a two-core machine (rocketid warm, measured: docs/speed.md)
-COMPILE_SECONDS = 40
+# s to compile each command's kernels once on a two-core machine (rocketid warm into an empty
+# cache: 72-84 s in all, most of it the filter's step loop; docs/speed.md)
+COMPILE_SECONDS = {"identify": 60, "simulate": 15}
 
 
 @contextmanager
@@ -91,7 +92,8 @@ def _kernels(quiet: bool, command: str, uses=None):
         if jit.CACHE_NOTE:
             print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
         if cold:
-            print(f"{command}: compiling the numeric kernels once (about {COMPILE_SECONDS} s on two cores); later runs load "
+            seconds = sum(COMPILE_SECONDS[u] for u in uses if not jit.is_warm(u))
+            print(f"{command}: compiling the numeric kernels once (about {seconds} s on two cores); later runs load "
                   "them in a fraction of a second (`rocketid warm` compiles them ahead)", file=sys.stderr, flush=True)
     yield
     if cold:
@@ -451,7 +453,7 @@ def warm(
             print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
         was = all(jit.is_warm(c) for c in stage.COMMANDS)
         _say(quiet, "warm: " + ("the cache already holds the kernels; loading them" if was else
-                                f"compiling the numeric kernels (about {COMPILE_SECONDS} s on two cores)"))
+                                f"compiling the numeric kernels (about {sum(COMPILE_SECONDS.values())} s on two cores)"))
         t0 = time.monotonic()
         stage.warm()
         jit.mark_warm(*stage.COMMANDS)

@@ -79,6 +79,12 @@ def _root(
 COMPILE_SECONDS = {"identify": 60, "simulate": 15}
 
 
+def _cache_note(quiet: bool, jit) -> None:
+    """Say, once, where the kernel cache could not be used as configured (jit.CACHE_NOTE)."""
+    if not quiet and jit.CACHE_NOTE:
+        print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
+
+
 @contextmanager
 def _kernels(quiet: bool, command: str, uses=None):
     """Around a command that runs the compiled kernels: say what the kernel cache did where it
@@ -87,17 +93,15 @@ def _kernels(quiet: bool, command: str, uses=None):
     from .core import jit
 
     uses = uses or (command,)
-    cold = not all(jit.is_warm(u) for u in uses)
-    if not quiet:
-        if jit.CACHE_NOTE:
-            print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
-        if cold:
-            seconds = sum(COMPILE_SECONDS[u] for u in uses if not jit.is_warm(u))
-            print(f"{command}: compiling the numeric kernels once (about {seconds} s on two cores); later runs load "
-                  "them in a fraction of a second (`rocketid warm` compiles them ahead)", file=sys.stderr, flush=True)
+    missing = [u for u in uses if not jit.is_warm(u)]
+    _cache_note(quiet, jit)
+    if not quiet and missing:
+        print(f"{command}: compiling the numeric kernels once (about {sum(COMPILE_SECONDS[u] for u in missing)} s on two "
+              "cores); later runs load them in a fraction of a second (`rocketid warm` compiles them ahead)",
+              file=sys.stderr, flush=True)
     yield
-    if cold:
-        jit.mark_warm(*uses)
+    if missing:
+        jit.mark_warm(*missing)
 
 
 def _fail(message: str, code: int) -> None:
@@ -449,8 +453,7 @@ def warm(
         from .core import jit
         from .stages import warm as stage
 
-        if not quiet and jit.CACHE_NOTE:
-            print(f"rocketid: note: {jit.CACHE_NOTE}", file=sys.stderr, flush=True)
+        _cache_note(quiet, jit)
         was = all(jit.is_warm(c) for c in stage.COMMANDS)
         _say(quiet, "warm: " + ("the cache already holds the kernels; loading them" if was else
                                 f"compiling the numeric kernels (about {sum(COMPILE_SECONDS.values())} s on two cores)"))

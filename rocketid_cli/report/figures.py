@@ -200,7 +200,7 @@ ALL = (
 def make_all(series):
     """Return [(key, title, Figure)] for every figure the data allow, each drawn once for every
     format it is written in; the caller closes them (:func:`close_all`)."""
-    with plt.rc_context(STYLE):
+    with style():
         return [(key, title, fig) for key, title, fn in ALL for fig in [fn(series)] if fig is not None]
 
 

@@ -89,22 +89,18 @@ def write_all(summary, outputs, generated_at=None):
         figures.close_all(figs)
 
 
-def write_html(summary, output, generated_at=None, figs=None):
+def write_html(summary, output, generated_at, figs):
     """Write one self-contained HTML file: figures as inline SVG, CSS inline, nothing external.
-    ``figs``: the figures already drawn (figures.make_all), else they are drawn here."""
+    ``figs``: the figures, drawn (figures.make_all)."""
     from markupsafe import Markup
 
-    if figs is None:
-        return write_all(summary, [output], generated_at)
     items = [{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figs]
     html = _env().get_template("report.html.j2").render(figures=items, **_context(summary, generated_at))
     atomic_write(output, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
 
 
-def write_markdown(summary, output, generated_at=None, figs=None):
-    """Write Markdown with its figures as PNG files in ``<name>_files/`` beside it."""
-    if figs is None:
-        return write_all(summary, [output], generated_at)
+def write_markdown(summary, output, generated_at, figs):
+    """Write Markdown with its figures (drawn, figures.make_all) as PNG files in ``<name>_files/`` beside it."""
     ctx = _context(summary, generated_at)
     write_markdown_files(output, figs,
                          lambda items: _env(markdown=True).get_template("report.md.j2").render(figures=items, **ctx))

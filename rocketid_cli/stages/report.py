@@ -209,9 +209,7 @@ def write(summary: Summary, outputs, generated_at=None) -> None:
     from ..report import render
 
     outputs = [outputs] if isinstance(outputs, (str, Path)) else list(outputs)
-    for output in outputs:
-        _kind(output)
-    render.write_all(summary, [Path(o) for o in outputs], generated_at)
+    render.write_all(summary, [Path(o) for o in outputs if _kind(o)], generated_at)
 
 
 def run(telemetry_path, id_path, recon_path, outputs, json_path=None, fail_on=(), generated_at=None):

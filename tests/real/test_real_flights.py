@@ -94,25 +94,23 @@ def outcomes(tmp_path_factory):
     return get
 
 
-def _ratio_case(outcomes, name):
-    done, out = outcomes(name)
+def _follows_team(done, out, name):
+    """Assert exit 0 and the loaded coast's median cd within ±20 % of the team's curve."""
     assert done.returncode == 0, done.stderr
     cd, team, mach = loaded_drag(out, name)
-    return cd / team, cd, team, mach
+    assert abs(cd / team - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
 
 
 def test_telemega_drag_follows_the_teams_cfd(outcomes):
     # The TeleMega's IMU is corrupt on this flight; ingest takes its 'acceleration' column.
-    ratio, cd, team, mach = _ratio_case(outcomes, "telemega")
-    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+    _follows_team(*outcomes("telemega"), "telemega")
 
 
 @pytest.mark.xfail(strict=True, reason="measured 0.65 of the team's curve (median cd 0.217 against 0.335): the TeleMetrum's "
                                         "accelerometer, quantised at 0.53 m/s², gives 30 % less drag than the TeleMega's on the "
                                         "same flight, and its bias comes out 0.66 m/s²")
 def test_telemetrum_drag_follows_the_teams_cfd(outcomes):
-    ratio, cd, team, mach = _ratio_case(outcomes, "telemetrum")
-    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+    _follows_team(*outcomes("telemetrum"), "telemetrum")
 
 
 @pytest.mark.xfail(strict=True, reason="measured: TeleMega 0.283, TeleMetrum 0.217 (30 % apart); nothing in either log says "
@@ -147,8 +145,7 @@ def test_ndrt_identifies_its_coast_from_the_altitude_alone(outcomes):
                                        "the coast is the 20 Hz altitude alone, whose horizontal speed comes from the 84 degree "
                                        "rail and the gravity turn")
 def test_ndrt_drag_follows_the_teams_curve(outcomes):
-    ratio, cd, team, mach = _ratio_case(outcomes, "ndrt")
-    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+    _follows_team(*outcomes("ndrt"), "ndrt")
 
 
 @pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "lince"])
@@ -176,8 +173,7 @@ MEASURED = {  # name: (median cd / team's curve, what the data say); see docs/ac
 def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name, request):
     ratio_measured, why = MEASURED[name]
     request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {ratio_measured:.2f} of the team's curve: {why}"))
-    ratio, cd, team, mach = _ratio_case(outcomes, name)
-    assert abs(ratio - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+    _follows_team(*outcomes(name), name)
 
 
 def test_the_telemega_result_says_it_is_ill_conditioned_on_the_launch_section(outcomes):
@@ -278,10 +274,7 @@ ALTITUDE_TEAM = {"telemega": None, "telemetrum": None, "camoes": None,
 def test_the_altitude_alone_follows_the_teams_curve(altitude_only, name, request):
     if ALTITUDE_TEAM[name]:
         request.applymarker(pytest.mark.xfail(strict=True, reason=f"measured {ALTITUDE_TEAM[name]} of the team's curve"))
-    done, d = altitude_only(name)
-    assert done.returncode == 0, done.stderr
-    cd, team, mach = loaded_drag(d, name)
-    assert abs(cd / team - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} at Mach {mach[0]:.2f}-{mach[1]:.2f}"
+    _follows_team(*altitude_only(name), name)
 
 
 def test_lince_from_the_altitude_alone_is_refused_with_the_reason(altitude_only):

@@ -6,9 +6,13 @@ missing value. Thresholds are in the docstrings; they suit small rockets (boost 
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from .atmosphere import G0
+
+APOGEE_MEDIAN = 5  # readings the apogee's running median spans
 
 
 def _sustained(t, mask, duration):
@@ -126,11 +130,25 @@ def detect_burnout_altitude(t, altitude, liftoff, apogee_time=None):
 
 
 def detect_apogee(t, altitude):
-    """Return (apogee time s, apogee altitude m) or (None, None) without altitude."""
+    """Return (apogee time s, apogee altitude m) or (None, None) without altitude: the highest
+    point of the altitude's running median over APOGEE_MEDIAN samples, so that a spike of a
+    few samples is not taken for the apogee."""
     if altitude is None or not np.isfinite(altitude).any():
         return None, None
-    k = int(np.nanargmax(altitude))
-    return float(t[k]), float(altitude[k])
+    smooth = running_median(np.asarray(altitude, dtype=float), APOGEE_MEDIAN)
+    k = int(np.nanargmax(smooth))
+    return float(t[k]), float(smooth[k])
+
+
+def running_median(y, width: int):
+    """The median of each reading of ``y`` and its neighbours, ``width`` (odd) readings in
+    all, missing readings passed over (NaN where none is present)."""
+    half = width // 2
+    padded = np.concatenate([np.full(half, np.nan), y, np.full(half, np.nan)])
+    windows = np.lib.stride_tricks.sliding_window_view(padded, width)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a window with no reading gives NaN
+        return np.nanmedian(windows, axis=1)
 
 
 def find_gaps(t, min_gap=0.15, factor=3.0):

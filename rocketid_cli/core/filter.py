@@ -259,6 +259,9 @@ def _grown_channels(out, channels, t, t0, t1, level):
 
 
 CHUNK = 200  # steps per compiled call between progress reports
+# A reading taken while it stays out of the gate (the vehicle seen first by one sensor) counts in
+# full up to this many gates out; beyond, it is weighed down to that (a fault of several samples)
+FAULT_WEIGHT = 4.0
 
 
 @kernel
@@ -321,6 +324,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     if kind == ukf.REPAIR_FAILED:
         return _BROKE_DOWN
     sigmas = ukf.sigma_points_k(x, L)
+    extra = np.zeros(m)  # variance added to a reading taken while out of the gate (Huber)
     done = False
     while not done:
         idx = sel[:n_sel].copy()
@@ -331,21 +335,36 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
         R = np.zeros((n_sel, n_sel))
         for a in range(n_sel):
             z[a] = Z[k, idx[a]]
-            R[a, a] = _noise_var(carry, noise, idx[a])
+            R[a, a] = _noise_var(carry, noise, idx[a]) + extra[idx[a]]
         xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
         n_out = 0
+        n_weigh = 0
         if gating > 0.0:
             for a in range(n_sel):
-                out_now[idx[a]] = abs(y[a]) / np.sqrt(S[a, a]) > gating
-                if out_now[idx[a]] and not exempt[idx[a]]:
+                j = idx[a]
+                if extra[j] > 0.0:
+                    continue  # weighed down already
+                ratio = abs(y[a]) / np.sqrt(S[a, a])
+                out_now[j] = ratio > gating
+                if out_now[j] and not exempt[j]:
                     n_out += 1
+                elif ratio > FAULT_WEIGHT * gating:
+                    # taken while it stays out, but far beyond what the vehicle does between two
+                    # samples: its variance is raised until the reading is FAULT_WEIGHT gates
+                    # out, so a fault that lasts several samples moves the state by a bounded
+                    # step each, the smaller the further out it is
+                    extra[j] = y[a] ** 2 / (FAULT_WEIGHT * gating) ** 2 - S[a, a]
+                    n_weigh += 1
+        if n_weigh > 0 and n_out == 0:
+            continue
         if n_out == 0 or (n_out > 1 and readings.manoeuvre[k]):
             for a in range(n_sel):
                 out.innov[k, idx[a]] = y[a]
                 out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
             out.nis[k] = q / n_sel
             if cfg.adapt_time > 0.0:
-                xu, Pu = _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out)
+                xu, Pu = _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
+                                       gating)
             x[:] = xu
             P[:, :] = Pu
             done = True
@@ -385,13 +404,16 @@ def _noise_var(carry, noise, j):
 
 
 @kernel
-def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out):
+def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
     """The variational-Bayes measurement update (Särkkä and Nummenmaa 2009, diagonal R): each
     channel read gains half a sample of shape, and its scale takes half the posterior residual
     squared plus half the posterior's spread in that reading; R and the update are refined
     cfg.adapt_iterations times from the same sigma points. A channel whose adapted noise stays
     above its ceiling for cfg.drop_time, once the gate applies (cfg.gate_after), is dropped
-    from the time it went over. Return (x, P)."""
+    from the time it went over. A reading weighed down at the gate (``extra`` (m,) > 0, its
+    added variance) keeps that weight, and teaches the noise at most a reading at the gate
+    would (``gating`` sigmas): a spike barely moves the noise, a channel that stays out raises
+    it step by step. Return (x, P)."""
     n_sel = idx.size
     beta_prior = np.empty(n_sel)
     for a in range(n_sel):
@@ -406,8 +428,11 @@ def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, c
         spread = C - C @ Sinv_C
         for a in range(n_sel):
             j = idx[a]
-            carry.vb_beta[j] = beta_prior[a] + 0.5 * resid[a] ** 2 + 0.5 * max(spread[a, a], 0.0)
-            R[a, a] = _noise_var(carry, noise, j)
+            r2 = resid[a] ** 2
+            if extra[j] > 0.0:
+                r2 = min(r2, gating**2 * (C[a, a] + _noise_var(carry, noise, j)))
+            carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread[a, a], 0.0)
+            R[a, a] = _noise_var(carry, noise, j) + extra[j]
         xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
     for a in range(n_sel):
         j = idx[a]

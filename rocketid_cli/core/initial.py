@@ -11,7 +11,8 @@ import numpy as np
 
 from .atmosphere import G0
 from .rules import (BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
-                    INITIAL_SIGMA, MIN_SIN_GAMMA, MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL)
+                    INITIAL_SIGMA, MIN_SIN_GAMMA, MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL,
+                    START_ALPHA_SIGMA, START_CLIMB_SIGMA)
 from .stats import robust_mean
 
 
@@ -79,7 +80,8 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     s = INITIAL_SIGMA
     sig_h = s["altitude_noises"] * sigma_altitude
     sig_v = s["velocity"]
-    if v0 is None and boost is not None:
+    from_boost = v0 is None and boost is not None
+    if from_boost:
         v0, sig_v = boost.speed, max(BOOST_SPEED_SIGMA[0] * boost.speed, BOOST_SPEED_SIGMA[1])
         if pitch0 is None:
             gamma0 = boost.flight_path
@@ -103,6 +105,10 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
         sin_g = float(np.clip(sin_g, MIN_SIN_GAMMA, 1.0))
         v0 = max(abs(hdot) / sin_g, MIN_START_SPEED)
         sig_v = max(CLIMB_SPEED_SIGMA[0] * abs(hdot) / sin_g, CLIMB_SPEED_SIGMA[1])
+    if from_boost and alpha0 is None and not drag_model:  # with the pitch logged
+        v0, a0 = speed_and_alpha(hdot, pitch0, v0, sig_v)
+        return (np.array([h0, v0, pitch0, a0, rate0 if rate0 is not None else 0.0]),
+                np.array([sig_h, sig_v, s["pitch"], s["alpha"], s["pitch_rate"]]))
     gamma0 = float(np.arcsin(np.clip(hdot / v0, -1.0, 1.0)))
     if drag_model:
         return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, s["flight_path"]])
@@ -113,3 +119,20 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     phi0 = pitch0 if pitch0 is not None else gamma0 + a0
     return (np.array([h0, v0, phi0, a0, rate0 if rate0 is not None else 0.0]),
             np.array([sig_h, sig_v, s["pitch"] if pitch0 is not None else s["pitch_unlogged"], s["alpha"], s["pitch_rate"]]))
+
+
+def speed_and_alpha(climb: float, pitch: float, speed: float, speed_sigma: float) -> tuple[float, float]:
+    """The speed and alpha at the window's start that best agree, by weighted least squares
+    (Gauss-Newton), with the climb rate (climb = V sin(pitch - alpha), START_CLIMB_SIGMA), the
+    boost fit's ``speed`` (``speed_sigma``) and alpha near zero (START_ALPHA_SIGMA)."""
+    v, a = speed, 0.0
+    for _ in range(20):
+        g = pitch - a
+        r = np.array([(climb - v * np.sin(g)) / START_CLIMB_SIGMA, (v - speed) / speed_sigma, a / START_ALPHA_SIGMA])
+        J = np.array([[-np.sin(g) / START_CLIMB_SIGMA, v * np.cos(g) / START_CLIMB_SIGMA],
+                      [1.0 / speed_sigma, 0.0], [0.0, 1.0 / START_ALPHA_SIGMA]])
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        v, a = v + step[0], a + step[1]
+        if abs(step[0]) < 1e-6 * max(v, 1.0) and abs(step[1]) < 1e-9:
+            break
+    return max(float(v), MIN_START_SPEED), float(np.clip(a, -INITIAL_ALPHA_LIMIT, INITIAL_ALPHA_LIMIT))

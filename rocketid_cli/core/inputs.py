@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rules import EARLY_SPIKE_SIGMAS, MANOEUVRE_REACH, MOVED_SIGMAS, SPIKE_SIGMAS
+from .rules import EARLY_FAULT_SAMPLES, EARLY_SPIKE_SIGMAS, FAST_FAULT_SPREADS, MANOEUVRE_REACH, MOVED_SIGMAS, SPIKE_SIGMAS
 from .stats import mad_noise
 from .jit import kernel
 
@@ -155,21 +155,57 @@ def moved(elevator, noise_sigma: float):
     return np.abs(np.diff(elevator, prepend=elevator[:1])) > MOVED_SIGMAS * noise_sigma
 
 
-def early_spikes(Z, t, sigmas, gate_after: float, moved=None):
-    """Blank (NaN, in place) the isolated spikes of each column of ``Z`` (K, m) in the filter's
-    first ``gate_after`` s, before its gate applies (while the state is still settling):
-    readings more than EARLY_SPIKE_SIGMAS noise sigmas (``sigmas``, (m,)) off the mean of their
-    agreeing neighbours. Return the count blanked per column (m,). Later spikes are the
-    innovation gate's. A reading within two samples of a commanded manoeuvre (``moved``, (K,))
-    is the vehicle answering it (a doublet shows in a_y and the gyro as a one-sample peak) and
-    is kept."""
+def short_faults(y, threshold: float, longest: int):
+    """Return a mask of the readings of ``y`` in runs of 1 to ``longest`` finite readings that
+    all lie more than ``threshold`` on one side of the line between the finite readings either
+    side of the run, where those two agree with each other to within half that deviation per
+    two samples: the channel jumps, stays a few samples and comes back. A step is kept. Missing
+    readings are passed over, so a fault beside a dropout is found too."""
+    y = np.asarray(y, dtype=float)
+    ok = np.flatnonzero(np.isfinite(y))
+    yc = y[ok]
+    n = yc.size
+    mask = np.zeros(y.size, dtype=bool)
+    for run in range(1, longest + 1):
+        if n < run + 2:
+            break
+        i = np.arange(1, n - run)  # run start
+        a, b = yc[i - 1], yc[i + run]
+        j = np.arange(run)
+        line = a[:, None] + (b - a)[:, None] * (j + 1)[None, :] / (run + 1)
+        dev = yc[i[:, None] + j[None, :]] - line
+        same = np.all(dev > threshold, axis=1) | np.all(dev < -threshold, axis=1)
+        least = np.min(np.abs(dev), axis=1)
+        hit = same & (np.abs(b - a) * 2.0 / (run + 1) < 0.5 * least)
+        for r in range(run):
+            mask[ok[i[hit] + r]] = True
+    return mask
+
+
+def early_spikes(Z, t, sigmas, gate_after: float, moved=None, fast=False):
+    """Blank (NaN, in place) the short faults (:func:`short_faults`, runs of up to
+    EARLY_FAULT_SAMPLES) of each column of ``Z`` (K, m) in the filter's first ``gate_after`` s,
+    before its gate applies (while the state is still settling): readings more than
+    EARLY_SPIKE_SIGMAS noise sigmas (``sigmas``, (m,)) off their agreeing neighbours. Return
+    the count blanked per column (m,). Later faults are the innovation gate's. A reading within
+    two samples of a commanded manoeuvre (``moved``, (K,)) is the vehicle answering it (a
+    doublet shows in a_y and the gyro as a one-sample peak) and is kept. With an elevator
+    faster than the log resolves (``fast``) every sample may be such an answer: a fault must
+    then also exceed FAST_FAULT_SPREADS times the 95th percentile of the channel's change per
+    sample over the window."""
     early = t < t[0] + gate_after
-    if moved is not None and moved.any():
+    if moved is not None and moved.any() and not fast:
         near = np.convolve(moved.astype(float), np.ones(2 * MANOEUVRE_REACH + 1), mode="same") > 0
         early = early & ~near
     counts = np.zeros(Z.shape[1], dtype=int)
     for j in range(Z.shape[1]):
-        mask = isolated_spikes(Z[:, j], sigmas[j], EARLY_SPIKE_SIGMAS) & early
+        threshold = EARLY_SPIKE_SIGMAS * sigmas[j]
+        if fast:
+            change = np.abs(np.diff(Z[:, j]))
+            change = change[np.isfinite(change)]
+            if change.size:
+                threshold = max(threshold, FAST_FAULT_SPREADS * float(np.percentile(change, 95)))
+        mask = short_faults(Z[:, j], threshold, EARLY_FAULT_SAMPLES) & early
         Z[mask, j] = np.nan
         counts[j] = int(mask.sum())
     return counts

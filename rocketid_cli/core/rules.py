@@ -17,6 +17,11 @@ ROBUST_SIGMAS = 5.0  # a robust mean keeps the readings within this many robust 
 # --- spikes and the elevator ------------------------------------------------------------------
 SPIKE_SIGMAS = 6.0  # an isolated reading this many noise sigmas off its neighbours' mean may be a spike
 EARLY_SPIKE_SIGMAS = 10.0  # before the gate applies, only readings this far off are blanked (the state is still settling)
+EARLY_FAULT_SAMPLES = 3  # before the gate applies, a run of up to this many readings off both neighbours is a fault
+# With an elevator faster than the log resolves every sample may be a manoeuvre's answer; a
+# fault there must also be this many times the 95th percentile of the channel's own change per
+# sample over the window
+FAST_FAULT_SPREADS = 3.0
 MOVED_SIGMAS = 5.0  # the elevator "moved" (a command) when one sample's change exceeds this many noise sigmas
 MANOEUVRE_REACH = 2  # samples either side of a commanded move in which a peak is the vehicle's answer, not a spike
 FAST_ELEVATOR = 0.10  # fraction of samples at which the elevator reverses: faster than the log resolves
@@ -95,6 +100,13 @@ ALTITUDE_ONLY_PATH_SIGMA = {True: 0.05, False: 0.15}
 GRAVITY_TURN_SPAN = 0.25  # s either side of a sample over which the boost's climb rate is fitted
 GRAVITY_TURN_MIN_CLIMB = 5.0  # m/s: a slower climb rate is too noisy to turn the path by
 INITIAL_ALPHA_LIMIT = 0.1  # rad: |alpha| from pitch minus flight path is clipped here
+# Where the pitch is logged and the boost fit gives the speed, the start's speed and alpha are
+# the least-squares blend of the climb rate (this one sigma, m/s: its fit over the window's first
+# INITIAL_FIT s, a barometer's lag included), the boost's speed (BOOST_SPEED_SIGMA) and alpha
+# near zero (this one sigma, rad: a rocket leaves its boost flying about its own axis). On a
+# steep climb alpha = pitch - asin(climb / V) turns a 2 % speed error into 6 deg of alpha.
+START_CLIMB_SIGMA = 2.0
+START_ALPHA_SIGMA = 0.05
 
 # --- the boost fit and the barometer's delay --------------------------------------------------
 BOOST_LAGS = np.arange(0.0, 0.605, 0.01)  # s: the barometer delays the boost fit tries

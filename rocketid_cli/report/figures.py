@@ -123,14 +123,18 @@ def reconstruction(s):
     fig, axes = plt.subplots(2, 2, sharex=True, figsize=(9, 5.4))
     for ax, q in zip(axes.ravel(), qs):
         scale = np.degrees(1.0) if q in ("pitch", "alpha") else 1.0
+        estimated = s.get("recon_from", {}).get(q) == "filter estimate"
         for src in ("telemetry", "identified", "table"):
             if f"{q}_{src}" in r:
-                ax.plot(r["time"], scale * r[f"{q}_{src}"], color=C[src], ls="-" if src != "table" else "--", label=src)
+                label = "filter estimate (not logged)" if src == "telemetry" and estimated else src
+                ax.plot(r["time"], scale * r[f"{q}_{src}"], color=C[src], ls=":" if estimated and src == "telemetry"
+                        else "-" if src != "table" else "--", label=label)
         _switch(ax, s)
         ax.set_ylabel(f"{q} ({units[q]})")
+        if ax is axes.ravel()[0] or estimated:
+            ax.legend(loc="best", fontsize="small")
     for ax in axes.ravel()[len(qs):]:
         ax.set_visible(False)
-    axes.ravel()[0].legend(loc="best")
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.suptitle("Trajectory reconstruction: telemetry, identified and table (paper Fig. 12)")

@@ -73,7 +73,7 @@ def detect_window(flight, start=None, end=None) -> Window:
             liftoff = events.detect_liftoff(t, flight.channels.get("accel_x"), h)
             burnout = events.detect_burnout(t, flight.channels.get("accel_x"), liftoff)
             if burnout is None and not flight.has("accel_x"):
-                burnout = events.detect_burnout_altitude(t, h, liftoff, float(t[int(np.nanargmax(h))]))
+                burnout = events.detect_burnout_altitude(t, h, liftoff, events.detect_apogee(t, h)[0])
         if burnout is None:
             what = ("no sustained deceleration after a boost" if flight.has("accel_x")
                     else "no climb whose rate peaks after a liftoff")
@@ -95,7 +95,7 @@ def detect_window(flight, start=None, end=None) -> Window:
         reasons.append("start from --start")
     if end is None:
         end, why = float(t[-1]), "end of the log"
-        apogee_t = float(t[int(np.nanargmax(h))])
+        apogee_t = events.detect_apogee(t, h)[0]
         seen = np.flatnonzero(np.isfinite(ax))
         if seen.size == 0 or t[seen[-1]] < start + MIN_WINDOW:
             # No accelerometer over the coast (an altimeter, or one that stopped): the drag

@@ -27,7 +27,7 @@ from ..core.boost import BoostFit, fit_boost, gravity_turn
 from ..core.filter import FilterSettings
 from ..core.initial import initial_state, pad_biases
 from ..core.rules import (ALTITUDE_ONLY_PATH_SIGMA, BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAGS, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
-                          FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, NOISE_SPAN, PARAM_WALK,
+                          EARLY_FAULT_SAMPLES, FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, NOISE_SPAN, PARAM_WALK,
                           PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
 from ..core.stats import fit_noise, mad_noise
 from ..errors import UsageError
@@ -196,12 +196,13 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     removed = {c: b.value for c, b in biases.items() if b.treatment == REMOVED}
     Z = np.column_stack([win.channels[c] - removed.get(c, 0.0) for c in channels])
     moved = inputs.moved(elevator, elevator_record["noise_sigma"]) if "noise_sigma" in elevator_record else None
-    if reversals <= FAST_ELEVATOR:
-        counts = inputs.early_spikes(Z, t, np.array([noise[c].sigma for c in channels]), settings.gate_after, moved)
-        if counts.any():
-            warnings.append(f"{int(counts.sum())} readings in the first {settings.gate_after:g} s, before the innovation gate "
-                            f"applies, were isolated spikes (over {EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) "
-                            f"and were not used: " + ", ".join(f"{c} {n}" for c, n in zip(channels, counts) if n))
+    counts = inputs.early_spikes(Z, t, np.array([noise[c].sigma for c in channels]), settings.gate_after, moved,
+                                 fast=reversals > FAST_ELEVATOR)
+    if counts.any():
+        warnings.append(f"{int(counts.sum())} readings in the first {settings.gate_after:g} s, before the innovation gate "
+                        f"applies, were short faults (runs of up to {EARLY_FAULT_SAMPLES} readings over "
+                        f"{EARLY_SPIKE_SIGMAS:g} noise sigmas off their neighbours) and were not used: "
+                        + ", ".join(f"{c} {n}" for c, n in zip(channels, counts) if n))
     states = tuple(c for c, b in biases.items() if b.treatment != REMOVED)
     candidates = []
     for m in models:

@@ -79,7 +79,8 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         "parameters": imeta["parameters"], "biases": imeta.get("biases", {}), "delays": imeta.get("delays", {}),
         "high_correlations": imeta.get("high_correlations", []),
         "reconstruction": {"switch_time": rmeta["switch_time"], "switch_source": rmeta["switch_source"], "mode": rmeta["mode"],
-                           "metrics": rmeta["metrics"], "events": rmeta["events"], "verdict": rmeta.get("verdict")},
+                           "metrics": rmeta["metrics"], "events": rmeta["events"], "verdict": rmeta.get("verdict"),
+                           "estimated": [q for q, src in rmeta.get("telemetry_from", {}).items() if src == "filter estimate"]},
         "warnings": [*tmeta.get("warnings", []), *imeta.get("warnings", []), *rmeta.get("warnings", [])],
     }
     series = {"t_id": ti, "switch": rmeta["switch_time"], "window": (w["start"], w["end"])}
@@ -99,6 +100,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
     m = max(1, len(series["innovations"]))  # NIS / m of a consistent filter: chi² with m degrees of freedom, over m
     series["nis_bounds"] = (*(float(b) for b in stats.chi2.ppf([0.025, 0.975], m) / m), m)
     series["recon"] = {c: rec[c].to_numpy(dtype=float) for c in rec.columns}
+    series["recon_from"] = rmeta.get("telemetry_from", {})
     # References for the coefficients and parameters: the truth where the telemetry has it,
     # else the vehicle's table at the filter's states.
     idx = np.clip(np.searchsorted(t, ti - 1e-9), 0, t.size - 1)

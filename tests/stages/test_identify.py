@@ -440,7 +440,8 @@ def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(
     for p in ("cl_alpha", "cd0"):
         b = clean.metadata["parameters"][p]["value"]
         errors[p] = [abs(x.metadata["parameters"][p]["value"] / b - 1) for x in (r, held)]
-    # Measured: cl_alpha 8.2 % off the clean log's with the noise adapted, 16.1 % with it held at 1 m; cd0 0.04 and 0.07 %.
+    # Measured: cl_alpha 8.2 % off the clean log's with the noise adapted, 14.5 % with it held
+    # at 1 m; cd0 0.04 and 0.05 %.
     assert all(a < h for a, h in errors.values()), errors
     assert errors["cd0"][0] < 0.01 and errors["cl_alpha"][0] < 0.10, errors
 

@@ -150,3 +150,20 @@ def test_markdown_tables_render_as_github_flavoured_markdown(chain, tmp_path):
     _, imeta = __import__("rocketid_cli.tables", fromlist=["read_table"]).read_table(chain[1], "identification")
     assert imeta["model_reason"] in text, f"the model's reason does not read as written: {imeta['model_reason']!r}"
     assert "|r| <= 0.9" in imeta["model_reason"]
+
+
+def test_a_filter_estimate_is_not_shown_as_telemetry(chain, tmp_path):
+    # Without a speed channel the reconstruction's "telemetry" speed is the filter's estimate:
+    # the report says so in its text and in the figure's legend, and the metrics list it.
+    from rocketid_cli.tables import read_table, write_table
+    frame, meta = read_table(chain[0], "telemetry")
+    tel, ident, recon = tmp_path / "t.parquet", tmp_path / "i.parquet", tmp_path / "r.parquet"
+    write_table(tel, {c: frame[c].to_numpy() for c in frame.columns if c != "velocity"}, "telemetry", "test", {}, [], meta)
+    identify.run(tel, ident)
+    reconstruct.run(tel, ident, recon)
+    out = tmp_path / "report.html"
+    report.run(tel, ident, recon, out, tmp_path / "m.json", generated_at="X")
+    text = out.read_text()
+    assert "The log has no alpha or velocity channel" in text
+    assert json.loads((tmp_path / "m.json").read_text())["reconstruction"]["estimated"] == ["alpha", "velocity"]
+    assert text.count("filter estimate (not logged)") == 2  # the legends of the speed and alpha panels

@@ -1,0 +1,111 @@
+"""Flights from a second simulator, not ours, through the command line with default settings.
+
+`tests/flightgen.py` flies a guided rocket with physics written apart from `rocketid
+simulate`: Mach-dependent derivatives with α|α|, α⁴ and δe² terms, wind and gusts, a flat
+earth, a site at 1350 m, no pad samples, and a vendor's CSV (ms, ft, g, deg/s, deg, four fin
+angles with a roll trim). Each flight goes through `rocketid ingest` with the map and vehicle a
+user would write and `rocketid identify` with no options, and is held from 8 s after the
+window starts to:
+
+- the clean flights: the drag coefficient's median relative error ≤ 1 %, its 95th percentile
+  ≤ 2 %, the lift coefficient's RMS error ≤ 6 % of its RMS;
+- the faulty ones (the biases doubled, a 1.5 s dropout, spikes in four channels): 2 %, 4 % and
+  12 %.
+
+A figure not met is a strict xfail with the value measured by this test.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from tests import flightgen
+
+FLIGHTS = {  # name: (rate Hz, doublets, faulty)
+    "10hz": (10.0, False, False),
+    "10hz-doublets": (10.0, True, False),
+    "20hz": (20.0, False, False),
+    "20hz-doublets": (20.0, True, False),
+    "10hz-faulty": (10.0, False, True),
+    "20hz-doublets-faulty": (20.0, True, True),
+}
+TARGETS = {False: {"cd_median": 1.0, "cd_p95": 2.0, "cl_rms": 6.0}, True: {"cd_median": 2.0, "cd_p95": 4.0, "cl_rms": 12.0}}
+# (flight, figure): the value this test measured, in %
+NOT_MET = {
+    ("10hz", "cd_median"): 7.71, ("10hz", "cd_p95"): 9.03, ("10hz", "cl_rms"): 10.87,
+    ("10hz-doublets", "cd_median"): 3.38, ("10hz-doublets", "cd_p95"): 4.99, ("10hz-doublets", "cl_rms"): 26.8,
+    ("20hz", "cd_median"): 6.61, ("20hz", "cd_p95"): 9.40, ("20hz", "cl_rms"): 19.91,
+    ("20hz-doublets", "cd_median"): 2.87, ("20hz-doublets", "cd_p95"): 5.80, ("20hz-doublets", "cl_rms"): 6.45,
+    ("10hz-faulty", "cd_median"): 5.26, ("10hz-faulty", "cd_p95"): 7.81,
+    ("20hz-doublets-faulty", "cd_median"): 3.03, ("20hz-doublets-faulty", "cd_p95"): 6.53,
+}
+
+
+def _identify(folder, rate, doublets, faulty):
+    log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty)
+    (folder / "log.csv").write_text(log)
+    (folder / "map.toml").write_text(colmap)
+    (folder / "vehicle.toml").write_text(vehicle)
+    cmd = [sys.executable, "-m", "rocketid_cli"]
+    for args in (["ingest", "log.csv", "--map", "map.toml", "--vehicle", "vehicle.toml", "--output", "tel.parquet"],
+                 ["identify", "tel.parquet", "--output", "id.parquet"]):
+        done = subprocess.run(cmd + args + ["--quiet"], cwd=folder, capture_output=True, text=True)
+        if done.returncode:
+            return {"exit": done.returncode, "stderr": done.stderr}
+    table = pq.read_table(folder / "id.parquet")
+    meta = json.loads(table.schema.metadata[b"rocketid"])
+    c = {k: table[k].to_numpy() for k in ("time", "cd", "cl")}
+    at = np.searchsorted(truth["t"], c["time"] - 1e-6)
+    sel = c["time"] >= meta["window"]["start"] + 8.0
+    cd_err = np.abs(c["cd"][sel] / truth["cd"][at][sel] - 1)
+    cl = truth["cl"][at][sel]
+    return {"exit": 0, "meta": meta, "rows": int(sel.sum()),
+            "cd_median": 100 * float(np.median(cd_err)), "cd_p95": 100 * float(np.percentile(cd_err, 95)),
+            "cl_rms": 100 * float(np.sqrt(np.mean((c["cl"][sel] - cl) ** 2) / np.mean(cl**2)))}
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    out = {}
+    for name, (rate, doublets, faulty) in FLIGHTS.items():
+        out[name] = _identify(tmp_path_factory.mktemp(name), rate, doublets, faulty)
+    return out
+
+
+@pytest.mark.parametrize("name", list(FLIGHTS))
+def test_the_flight_identifies_with_default_settings(results, name):
+    r = results[name]
+    assert r["exit"] == 0, f"{name}: expected exit 0, but got {r['exit']}: {r.get('stderr', '')}"
+    assert r["meta"]["model"] == "full", f"{name}: expected the full model, got {r['meta']['model']}"
+    assert r["rows"] >= 8 * FLIGHTS[name][0], f"{name}: only {r['rows']} rows past the 8 s settling"
+
+
+def _case(name, figure):
+    if (name, figure) in NOT_MET:
+        return pytest.param(name, figure, marks=pytest.mark.xfail(strict=True, reason=f"measured {NOT_MET[name, figure]} %"))
+    return pytest.param(name, figure)
+
+
+@pytest.mark.parametrize("name,figure", [_case(n, f) for n in FLIGHTS for f in ("cd_median", "cd_p95", "cl_rms")])
+def test_the_force_meets_its_target(results, name, figure):
+    r = results[name]
+    assert r["exit"] == 0, r.get("stderr")
+    target = TARGETS[FLIGHTS[name][2]][figure]
+    assert r[figure] <= target, f"{name}: expected {figure} at most {target} %, but got {r[figure]:.2f} %"
+
+
+def test_a_fast_elevator_is_named_where_the_doublets_outrun_the_log(results):
+    # 0.2 s doublets are two samples at 10 Hz: the tool must say the log does not resolve
+    # them, not hide it. Without doublets it must not say so.
+    assert any("moves faster than this" in w for w in results["10hz-doublets"]["meta"]["warnings"])
+    for name in ("10hz", "20hz"):
+        assert not any("moves faster than this" in w for w in results[name]["meta"]["warnings"]), name
+
+
+def test_the_faulty_flight_says_what_it_left_out(results):
+    warnings = " ".join(results["20hz-doublets-faulty"]["meta"]["warnings"])
+    assert "short faults" in warnings or "failed the 5-sigma innovation gate" in warnings, warnings

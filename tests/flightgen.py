@@ -173,11 +173,11 @@ def _on_rail(t, s):
 
 
 @functools.lru_cache(maxsize=4)
-def integrate(doublets: bool, seed: int) -> dict:
+def integrate(doublets: bool, seed: int, gusts: bool = True) -> dict:
     """The flight from ignition to 1.5 s past apogee on the DT grid (the gusts drawn from
-    ``seed``)."""
+    ``seed``; without ``gusts`` the wind is the steady profile alone)."""
     rng = np.random.default_rng([seed, 0])
-    wind = Wind.make(rng)
+    wind = Wind.make(rng) if gusts else Wind.make(rng, sigma=(0.0, 0.0))
     ctrl = Controller(doublets)
     theta0 = math.radians(ELEVATION_DEG)
     s = np.array([0.0, SITE, 0.0, 0.0, theta0, 0.0])
@@ -251,9 +251,9 @@ rail_length = {RAIL}
 """
 
 
-def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False):
+def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gusts: bool = True):
     """One flight: (log text, map text, vehicle text, truth dict at the log's times)."""
-    f = integrate(doublets, seed)
+    f = integrate(doublets, seed, gusts)
     rng = np.random.default_rng([seed, 1, int(rate_hz), int(faulty)])  # the sensors' noise
     moving = np.flatnonzero(np.hypot(f["vx"], f["vz"]) > 0.0)
     first = int(moving[0])  # the logger starts at liftoff: no pad samples

@@ -12,7 +12,10 @@ window starts to:
 - the faulty ones (the biases doubled, a 1.5 s dropout, spikes in four channels): 2 %, 4 % and
   12 %.
 
-A figure not met is a strict xfail with the value measured by this test.
+A figure not met is a strict xfail with the value measured by this test. The same air
+without its gusts is flown too: with doublets at 20 Hz it meets all three targets, so what the
+gusty flights miss is what the gusts cost (the airspeed is not logged, and a gust changes it
+and alpha with nothing in the log to say by how much).
 """
 
 import json
@@ -25,13 +28,16 @@ import pytest
 
 from tests import flightgen
 
-FLIGHTS = {  # name: (rate Hz, doublets, faulty)
-    "10hz": (10.0, False, False),
-    "10hz-doublets": (10.0, True, False),
-    "20hz": (20.0, False, False),
-    "20hz-doublets": (20.0, True, False),
-    "10hz-faulty": (10.0, False, True),
-    "20hz-doublets-faulty": (20.0, True, True),
+FLIGHTS = {  # name: (rate Hz, doublets, faulty, gusts)
+    "10hz": (10.0, False, False, True),
+    "10hz-doublets": (10.0, True, False, True),
+    "20hz": (20.0, False, False, True),
+    "20hz-doublets": (20.0, True, False, True),
+    "10hz-faulty": (10.0, False, True, True),
+    "20hz-doublets-faulty": (20.0, True, True, True),
+    # the same air without its gusts: what the gusts cost
+    "20hz-steady-wind": (20.0, False, False, False),
+    "20hz-doublets-steady-wind": (20.0, True, False, False),
 }
 TARGETS = {False: {"cd_median": 1.0, "cd_p95": 2.0, "cl_rms": 6.0}, True: {"cd_median": 2.0, "cd_p95": 4.0, "cl_rms": 12.0}}
 # (flight, figure): the value this test measured, in %
@@ -42,11 +48,12 @@ NOT_MET = {
     ("20hz-doublets", "cd_median"): 2.87, ("20hz-doublets", "cd_p95"): 5.80, ("20hz-doublets", "cl_rms"): 6.45,
     ("10hz-faulty", "cd_median"): 5.26, ("10hz-faulty", "cd_p95"): 7.81,
     ("20hz-doublets-faulty", "cd_median"): 3.03, ("20hz-doublets-faulty", "cd_p95"): 6.53,
+    ("20hz-steady-wind", "cd_median"): 1.84, ("20hz-steady-wind", "cd_p95"): 10.81, ("20hz-steady-wind", "cl_rms"): 8.34,
 }
 
 
-def _identify(folder, rate, doublets, faulty):
-    log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty)
+def _identify(folder, rate, doublets, faulty, gusts=True):
+    log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty, gusts=gusts)
     (folder / "log.csv").write_text(log)
     (folder / "map.toml").write_text(colmap)
     (folder / "vehicle.toml").write_text(vehicle)
@@ -71,8 +78,8 @@ def _identify(folder, rate, doublets, faulty):
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
     out = {}
-    for name, (rate, doublets, faulty) in FLIGHTS.items():
-        out[name] = _identify(tmp_path_factory.mktemp(name), rate, doublets, faulty)
+    for name, (rate, doublets, faulty, gusts) in FLIGHTS.items():
+        out[name] = _identify(tmp_path_factory.mktemp(name), rate, doublets, faulty, gusts)
     return out
 
 

@@ -1,4 +1,5 @@
-"""The whole ``rocketid identify`` command against filterpy's filtering alone, on one log.
+"""The whole ``rocketid identify`` command against the read-and-write floor and filterpy's
+filtering alone, on one log.
 
     python benchmarks/identify_end_to_end.py [--rate 20] [--seed 3] [--log FILE]
 
@@ -7,7 +8,11 @@ Simulates the default flight at ``--rate`` Hz (or takes ``--log``, a telemetry f
 then the best of three), and runs filterpy's UnscentedKalmanFilter over the same window
 with the same states, channels, noise, initial state and substeps that identify recorded
 in its metadata, the model given to filterpy as Python (the project's model functions
-uncompiled, NUMBA_DISABLE_JIT=1, in a child process). Prints both times and the ratio.
+uncompiled, NUMBA_DISABLE_JIT=1, in a child process). The floor is a process that reads the
+same telemetry with pyarrow and writes a table of identify's rows and columns with numpy and
+pyarrow alone: what any command that reads a log and writes a table pays. The floor and
+identify are timed in turn, three pairs, and the best of each is kept. Prints the times and
+the ratios.
 """
 
 from __future__ import annotations
@@ -87,6 +92,21 @@ def filterpy_filtering(log, identified):
     return time.perf_counter() - t0, t.size, n, len(channels), n_sub
 
 
+FLOOR = """
+import sys
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+log, out, rows, cols = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+t = pq.ParquetFile(log).read()  # (pq.read_table and pa.array would import pandas: the floor stays without it)
+time = t.column("time").chunks[0]
+x = np.resize(np.frombuffer(time.buffers()[1], dtype=np.float64, count=len(time), offset=time.offset), rows)
+arrays = [pa.Array.from_buffers(pa.float64(), rows, [None, pa.py_buffer(x * (i + 1))]) for i in range(cols)]
+pq.write_table(pa.Table.from_arrays(arrays, names=[f"c{i}" for i in range(cols)]), out, compression="zstd")
+assert "pandas" not in sys.modules
+"""
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--rate", type=float, default=20.0)
@@ -106,8 +126,14 @@ def main():
         t0 = time.perf_counter()
         subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True)
         first = time.perf_counter() - t0
-        best = np.inf
+        import pyarrow.parquet as pq
+        shape = pq.read_metadata(out)
+        floor_cmd = [sys.executable, "-c", FLOOR, log, str(Path(d) / "floor.parquet"), str(shape.num_rows), str(shape.num_columns)]
+        best, floor = np.inf, np.inf
         for _ in range(3):
+            t0 = time.perf_counter()
+            subprocess.run(floor_cmd, check=True)
+            floor = min(floor, time.perf_counter() - t0)
             t0 = time.perf_counter()
             subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True)
             best = min(best, time.perf_counter() - t0)
@@ -117,8 +143,10 @@ def main():
     print(f"log: {'default simulated flight at %g Hz' % args.rate if not args.log else args.log}; "
           f"window {steps} steps, {n} states, {m} channels, {n_sub} RK4 substeps per step")
     print(f"rocketid identify, whole command (best of 3): {best:6.2f} s   (first run: {first:.2f} s)")
+    print(f"read-and-write floor, numpy and pyarrow (best of 3): {floor:6.2f} s")
     print(f"filterpy UKF, filtering alone, model as Python: {ref:6.2f} s")
-    print(f"ratio: {ref / best:.1f} x")
+    print(f"identify / floor: {best / floor:.1f} x   (goal: at most 2.5 x)")
+    print(f"filterpy / identify: {ref / best:.1f} x   (goal: at least 20 x)")
     return 0
 
 

@@ -7,12 +7,10 @@ at 10 s, 20 s and the whole unpowered flight (``--end``); for each, the whole
 ``rocketid identify`` command (a new process) and the filter alone (``core.filter.run``
 in this process, after a first call has loaded the compiled code).
 
-Part 2, a long log: the 100 Hz flight's unpowered segment repeated end to end (times
-shifted to run on) until it lasts ``--hours``; identify runs over all of it with
-``--start``/``--end`` and a tuning file that turns off the divergence stop (each seam is
-a jump the filter has to absorb, which it would otherwise rightly call a divergence). It
-measures cost and memory, not accuracy. Prints the wall time and the peak resident
-memory of the identify process.
+Part 2, a logger armed on the pad for ``--hours`` before the flight: the 100 Hz flight with
+its pad readings repeated back in time to fill the hour, identified with default settings
+(the window detection, the pad biases and the passes see the whole log). Prints the wall
+time and the peak resident memory of the identify process.
 """
 
 from __future__ import annotations
@@ -74,43 +72,33 @@ def growth_table(rates, d):
         print(f"| {rate:g} | {length:.1f} | {steps} | {wall:.2f} | {filt:.3f} | {steps / filt:,.0f} |")
 
 
-def long_log(hours, d):
-    import pandas as pd
-
-    from rocketid_cli.tables import read_metadata, read_table, write_table
+def armed_log(hours, d):
+    from rocketid_cli.tables import read_columns, read_metadata, write_table
 
     log = Path(d) / "flight_100.parquet"
     if not log.exists():
         subprocess.run(ROCKETID + ["simulate", "--seed", "3", "--rate", "100", "-o", str(log), "-q"], check=True)
-    frame, meta = read_table(log, "telemetry")
-    start = meta["burnout_time"] + 0.5
-    coast = frame[frame["time"] >= start].reset_index(drop=True)
-    span = float(coast["time"].iloc[-1] - coast["time"].iloc[0]) + 0.01
+    cols, meta = read_columns(log, "telemetry")
+    t = cols["time"]
+    pad = t < meta["liftoff_time"] - 0.5
+    span = float(t[pad][-1] - t[pad][0]) + 0.01
     copies = int(np.ceil(hours * 3600.0 / span))
-    parts = []
-    for i in range(copies):
-        part = coast.copy()
-        part["time"] = part["time"] + i * span
-        parts.append(part)
-    tiled = pd.concat(parts, ignore_index=True)
-    tiled = tiled[tiled["time"] < start + hours * 3600.0]
-    keep = {"vehicle", "liftoff_time", "burnout_time", "apogee_time"}
-    long_path = Path(d) / "long.parquet"
-    write_table(long_path, {c: tiled[c].to_numpy() for c in tiled.columns}, "telemetry", "benchmark", {}, [],
-                {k: v for k, v in meta.items() if k in keep})
-    tuning = Path(d) / "tuning.toml"
-    tuning.write_text("[filter]\ndivergence_nis = 1e12\n")
-    out = Path(d) / "long_id.parquet"
+    shift = np.repeat(np.arange(copies, 0, -1) * span, pad.sum())
+    front = {c: np.concatenate([np.tile(v[pad], copies), v]) for c, v in cols.items()}
+    front["time"] = np.concatenate([np.tile(t[pad], copies) - shift, t]) + copies * span
+    keep = {k: v for k, v in meta.items() if k == "vehicle"}
+    keep.update({k: meta[k] + copies * span for k in ("liftoff_time", "burnout_time") if meta.get(k) is not None})
+    path = Path(d) / "armed.parquet"
+    write_table(path, front, "telemetry", "benchmark", {}, [], keep)
+    out = Path(d) / "armed_id.parquet"
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    wall = _identify(long_path, out, "--start", str(start), "--end", str(float(tiled["time"].iloc[-1])),
-                     "--tuning", str(tuning))
+    wall = _identify(path, out)
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     steps = read_metadata(out)["window"]["steps"]
-    print(f"long log: {hours:g} h at 100 Hz ({len(tiled):,} rows, the coast repeated {copies} times), "
-          f"{steps:,} filter steps")
-    print(f"rocketid identify: {wall:.1f} s ({steps / wall:,.0f} steps/s overall); peak resident memory "
-          f"{peak / 1024:.0f} MB (largest child so far: {max(peak, before) / 1024:.0f} MB); "
-          f"log {long_path.stat().st_size / 1e6:.1f} MB, output {out.stat().st_size / 1e6:.1f} MB")
+    print(f"armed log: {hours:g} h of pad at 100 Hz before the flight ({front['time'].size:,} rows), "
+          f"a window of {steps:,} filter steps")
+    print(f"rocketid identify, default settings: {wall:.1f} s; peak resident memory {peak / 1024:.0f} MB "
+          f"(largest child so far: {max(peak, before) / 1024:.0f} MB); log {path.stat().st_size / 1e6:.1f} MB")
 
 
 def main():
@@ -123,7 +111,7 @@ def main():
         if not args.skip_table:
             growth_table(args.rates, d)
         if args.hours > 0:
-            long_log(args.hours, d)
+            armed_log(args.hours, d)
     return 0
 
 

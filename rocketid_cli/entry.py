@@ -1,6 +1,10 @@
-"""The console script's entry: Ctrl-C is honoured from the first moment, before the imports."""
+"""The console script's entry: Ctrl-C is honoured from the first moment, before the imports,
+and the process leaves without the interpreter's teardown."""
 
 from __future__ import annotations
+
+import os
+import sys
 
 
 def main() -> None:
@@ -11,4 +15,24 @@ def main() -> None:
     signal.signal(signal.SIGINT, exit_at_once)
     from .cli import main as cli_main
 
-    cli_main()
+    try:
+        cli_main()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    leave(code)
+
+
+def leave(code) -> None:
+    """Exit with ``code`` (SystemExit's: None, an int or a message) at once. Every file a
+    command writes is closed (and renamed into place) before it returns, so what the
+    interpreter's teardown would do is free memory and walk the garbage collector over
+    numba's and numpy's module graphs: 0.5-0.8 s of a short command."""
+    if code is None:
+        code = 0
+    elif not isinstance(code, int):
+        sys.stderr.write(f"{code}\n")
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -20,7 +20,6 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -133,7 +132,10 @@ def write_table(path, columns: dict, schema_name: str, command: str, settings: d
     fields, arrays = [], []
     for name, values in columns.items():
         col = schema.column(name)
-        arr = pa.array(np.asarray(values, dtype=float), type=pa.float64())
+        data = np.ascontiguousarray(values, dtype=np.float64)
+        # from the buffer, not pa.array, which imports pandas (0.4-0.5 s of a command) to ask
+        # whether this is a pandas object; NaN stays a NaN value, as pa.array leaves it
+        arr = pa.Array.from_buffers(pa.float64(), data.size, [None, pa.py_buffer(data)])
         fields.append(pa.field(name, pa.float64(), metadata={"unit": col.unit}))
         arrays.append(arr)
     table = pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata={METADATA_KEY: json.dumps(meta, sort_keys=True, allow_nan=False)}))
@@ -187,8 +189,46 @@ def read_metadata(path) -> dict:
     return meta
 
 
-def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
-    """Read a contract table, check its schema and version, and return (frame, metadata)."""
+def read_table(path, schema_name: str):
+    """Read a contract table, check its schema and version, and return (pandas frame, metadata)."""
+    import pandas  # noqa: F401  (imported here: it costs a command 0.4 s, and identify reads without it)
+
+    table, meta = _read_checked(path, schema_name)
+    return table.to_pandas(), meta
+
+
+def read_columns(path, schema_name: str) -> tuple[dict, dict]:
+    """As :func:`read_table`, but return the columns as a dict of numpy arrays (name -> (K,)),
+    without pandas."""
+    table, meta = _read_checked(path, schema_name)
+    return {c: _column(table.column(c)) for c in table.column_names}, meta
+
+
+def _column(chunked):
+    """A numeric Arrow column as a numpy array read from its buffers, nulls as NaN (pyarrow's
+    own to_numpy imports pandas, 0.4-0.5 s of a command); any other type through to_numpy."""
+    kind = chunked.type
+    dtype = {"double": np.float64, "float": np.float32, "int64": np.int64, "int32": np.int32, "int16": np.int16,
+             "int8": np.int8, "uint64": np.uint64, "uint32": np.uint32, "uint16": np.uint16, "uint8": np.uint8}.get(str(kind))
+    if dtype is None:
+        return chunked.to_numpy()
+    width = kind.bit_width // 8
+    parts = []
+    for arr in chunked.chunks:
+        validity, data = arr.buffers()[:2]
+        values = np.frombuffer(data, dtype=dtype, count=len(arr), offset=arr.offset * width)
+        if arr.null_count:
+            bits = np.unpackbits(np.frombuffer(validity, dtype=np.uint8), bitorder="little")[arr.offset:arr.offset + len(arr)]
+            values = np.where(bits.astype(bool), values, np.nan)
+        parts.append(values)
+    if not parts:
+        return np.empty(0, dtype=dtype)
+    return np.concatenate(parts) if len(parts) > 1 else parts[0].copy()
+
+
+def _read_checked(path, schema_name: str):
+    """The Arrow table and metadata of a contract table whose schema, version and columns
+    have been checked."""
     expected = load_schema(schema_name)
     meta = read_metadata(path)
     tag = meta.get("schema")
@@ -206,11 +246,11 @@ def read_table(path, schema_name: str) -> tuple[pd.DataFrame, dict]:
     if major < expected.major:
         raise SchemaError(f"schema {tag} is older than this rocketid reads ({expected.tag}); recreate the file", file=path)
     try:
-        frame = pq.read_table(path).to_pandas()
+        table = pq.ParquetFile(path).read()  # (pq.read_table goes through pyarrow.dataset, which imports pandas)
     except (pa.ArrowInvalid, OSError) as exc:
         raise InputError(f"cannot read the Parquet data ({str(exc).splitlines()[0][:120]})", file=path) from None
-    validate({c: frame[c].to_numpy() for c in frame.columns}, expected, str(path))
-    return frame, meta
+    validate({c: _column(table.column(c)) for c in table.column_names}, expected, str(path))
+    return table, meta
 
 
 def _article(word: str) -> str:

@@ -78,3 +78,18 @@ def robust_mean(x, limit: float = ROBUST_SIGMAS):
     mad = MAD_TO_SIGMA * float(np.median(np.abs(x - med)))
     kept = x[np.abs(x - med) <= limit * mad] if mad > 0 else x[x == med]
     return float(np.mean(kept)), int(kept.size)
+
+
+# The standard normal quantiles the chi-squared bounds use (scipy.special.ndtri's values)
+NORMAL_QUANTILE = {0.005: -2.5758293035489004, 0.025: -1.959963984540054, 0.975: 1.959963984540054, 0.995: 2.5758293035489004}
+
+
+def chi2_quantile(p: float, dof: float) -> float:
+    """The ``p`` quantile of the chi-squared distribution with ``dof`` degrees of freedom, by
+    Wilson and Hilferty's cube-root normal approximation (1931): within 0.1 % of the exact
+    value at 30 degrees of freedom and closer with more (the NIS bounds here use hundreds).
+    ``p`` is one of NORMAL_QUANTILE's; numpy alone, since scipy.stats costs a command 0.6 s
+    to import."""
+    z = NORMAL_QUANTILE[p]
+    c = 2.0 / (9.0 * dof)
+    return float(dof * (1.0 - c + z * np.sqrt(c)) ** 3)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
-from ..tables import read_table
+from ..tables import read_columns
 
 # The channels the filter can measure, and their units in the metadata.
 MEASURED = ("accel_x", "accel_y", "altitude", "velocity", "pitch_rate", "pitch", "alpha")
@@ -38,13 +38,13 @@ class Flight:
 
 def read(path) -> Flight:
     """Read a telemetry file; refuse one without altitude readings."""
-    frame, meta = read_table(path, "telemetry")
+    frame, meta = read_columns(path, "telemetry")
     channels = {}
     for name in _READ:
-        if name in frame.columns:
-            y = frame[name].to_numpy(dtype=float)
+        if name in frame:
+            y = np.asarray(frame[name], dtype=float)
             if np.isfinite(y).any():
                 channels[name] = y
     if "altitude" not in channels:  # the filter cannot start without it
         raise InputError("no readings (every value is missing); identify needs the altitude", file=path, column="altitude")
-    return Flight(path, frame["time"].to_numpy(dtype=float), channels, meta)
+    return Flight(path, np.asarray(frame["time"], dtype=float), channels, meta)

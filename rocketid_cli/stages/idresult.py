@@ -12,6 +12,7 @@ import numpy as np
 
 from ..core import idmodels
 from ..core.atmosphere import isa
+from ..core.stats import chi2_quantile
 from ..core.rules import (CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, FINAL_DRIFT, GUARD_Q_FRACTION, HIGH_CORRELATION,
                           LUMPED_FIT, NOISE_CEILING, POORLY_IDENTIFIED)
 from .idpasses import fast_elevator_text
@@ -118,8 +119,6 @@ def nis_stretch(t, nis, m, span):
     """The longest stretch (start, end, peak) over which the running mean of NIS / m over
     ``span`` s stays above its 99.5 % chi-squared bound for at least ``span`` s (times are
     the running windows' centres), or None."""
-    from scipy import stats
-
     ok = np.isfinite(nis)
     if ok.sum() < 10:
         return None
@@ -128,7 +127,7 @@ def nis_stretch(t, nis, m, span):
     if v.size < n:
         return None
     run = np.convolve(v, np.ones(n) / n, mode="valid")
-    bound = float(stats.chi2.ppf(0.995, n * m) / (n * m))
+    bound = chi2_quantile(0.995, n * m) / (n * m)
     high = run > bound
     best = None
     i = 0

@@ -5,7 +5,10 @@ whose normalised innovation |y_i| / sqrt(S_ii) alone exceeds the gate is rejecte
 counted) once the filter has run for ``gate_after`` seconds, and taken from the next sample
 on while it stays out (a spike is one sample; readings that stay out are the vehicle, seen
 first by one sensor, as a 100 Hz accelerometer sees the guidance switch before the gyro
-does); ``gate_release`` > 0 keeps a channel out for that long instead. Several channels out
+does); ``gate_release`` > 0 keeps a channel out for that long instead. A reading taken while
+it stays out, but more than FAULT_WEIGHT gates out, is weighed down to FAULT_WEIGHT gates (its
+variance raised), so a fault that lasts several samples moves the state by a bounded step
+each and barely teaches the adaptive noise. Several channels out
 at once are taken at once where the elevator has just stepped (``manoeuvre``: the vehicle
 answering a command), and are rejected as coincident spikes elsewhere. A sensor that fails
 for good is taken again after one sample and left to the divergence watch. Covariance
@@ -355,8 +358,8 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                     # step each, the smaller the further out it is
                     extra[j] = y[a] ** 2 / (FAULT_WEIGHT * gating) ** 2 - S[a, a]
                     n_weigh += 1
-        if n_weigh > 0 and n_out == 0:
-            continue
+        if n_weigh > 0 and (n_out == 0 or (n_out > 1 and readings.manoeuvre[k])):
+            continue  # again with the weighed-down variances, before the update is taken
         if n_out == 0 or (n_out > 1 and readings.manoeuvre[k]):
             for a in range(n_sel):
                 out.innov[k, idx[a]] = y[a]

@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
+from rocketid_cli.core.rules import BIAS_LIMIT
 from rocketid_cli.aero_table import parse_aero_table
 from rocketid_cli.errors import WorkFailed
 from rocketid_cli.stages import identify, simulate
@@ -60,8 +61,9 @@ def draw_case(case: int):
     faulty = bool(rng.random() < 0.25)
     pad = float(rng.choice([0.0, 0.5, 2.0]))
     put("pad_time", f"{pad}")
+    drawn = {}
     for ch, sigma in DEFAULT_NOISE.items():
-        bias = rng.normal(0.0, BIAS_SIGMA[ch]) if ch in BIAS_SIGMA else 0.0
+        bias = drawn[ch] = rng.normal(0.0, BIAS_SIGMA[ch]) if ch in BIAS_SIGMA else 0.0
         text += f"\n[sensors.{ch}]\nnoise = {sigma * noise:.6g}\nbias = {bias:.6g}\n"
         if faulty and ch in SPIKE_SIZE:
             text += f"dropout = 0.03\nspike = 0.01\nspike_size = {SPIKE_SIZE[ch]}\n"
@@ -76,7 +78,8 @@ def draw_case(case: int):
     desc = (f"case {case:3d}: {rate:3.0f} Hz, noise x{noise:.1f}, mass x{mass:.2f}, pad {pad:g} s"
             f"{', doublets' if excite else ''}{', faults' if faulty else ''}{', no ' + ' or '.join(drop) if drop else ''}"
             f"{f', altitude {lag:.2f} s late' if lag else ''}")
-    return vehicle, kw, drop, desc
+    beyond = [ch for ch, b in drawn.items() if abs(b) > BIAS_LIMIT.get(ch, np.inf)]
+    return vehicle, kw, drop, desc, beyond
 
 
 def main():
@@ -88,7 +91,7 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "f.parquet"
         for case in range(args.first, args.first + args.cases):
-            vehicle, kw, drop, desc = draw_case(case)
+            vehicle, kw, drop, desc, beyond = draw_case(case)
             sim = simulate.run(path, vehicle, [], **kw)
             if drop:
                 pq.write_table(pq.read_table(path).drop(drop), path)
@@ -96,11 +99,13 @@ def main():
             try:
                 result, _ = identify.identify(path)
             except WorkFailed as exc:
-                print(f"{desc}: failed: {exc.detail}", flush=True)
-                rows.append({"case": case, "failed": True, "left_table": left_table})
+                # a bias drawn beyond what a sensor of its class shows is refused by design
+                why = f"refused, a drawn {' and '.join(beyond)} bias beyond its class's limit" if beyond else "failed"
+                print(f"{desc}: {why}: {exc.detail}", flush=True)
+                rows.append({"case": case, "failed": True, "refused": bool(beyond), "left_table": left_table})
                 continue
             acc = accuracy_against_truth(pd.read_parquet(path), result.columns, result.metadata, vehicle.reference_length)
-            row = {"case": case, "failed": False, "left_table": left_table, "model": result.metadata["model"],
+            row = {"case": case, "failed": False, "refused": False, "left_table": left_table, "model": result.metadata["model"],
                    **{k: 100 * acc[k] for k in ("cd_median", "cd_p95", "cl_rms")}}
             rows.append(row)
             print(f"{desc}: {row['model']}, cd {row['cd_median']:.2f} / {row['cd_p95']:.2f} %, cl {row['cl_rms']:.2f} %"
@@ -110,7 +115,9 @@ def main():
         ok = part[~part.failed]
         if part.empty:
             continue
-        print(f"\n{label}: {len(part)} cases, {int(part.failed.sum())} failed")
+        refused = int(part.refused.sum())
+        print(f"\n{label}: {len(part)} cases, {int(part.failed.sum()) - refused} failed, {refused} refused as they should be "
+              f"(a drawn accelerometer bias over the {BIAS_LIMIT['accel_x']:g} m/s² a sensor of its class shows)")
         if ok.empty:
             continue
         for k, name in (("cd_median", "cd median"), ("cd_p95", "cd 95th pct"), ("cl_rms", "cl RMS")):

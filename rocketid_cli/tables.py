@@ -193,15 +193,15 @@ def read_table(path, schema_name: str):
     """Read a contract table, check its schema and version, and return (pandas frame, metadata)."""
     import pandas  # noqa: F401  (imported here: it costs a command 0.4 s, and identify reads without it)
 
-    table, meta = _read_checked(path, schema_name)
+    table, _, meta = _read_checked(path, schema_name)
     return table.to_pandas(), meta
 
 
 def read_columns(path, schema_name: str) -> tuple[dict, dict]:
     """As :func:`read_table`, but return the columns as a dict of numpy arrays (name -> (K,)),
     without pandas."""
-    table, meta = _read_checked(path, schema_name)
-    return {c: _column(table.column(c)) for c in table.column_names}, meta
+    _, columns, meta = _read_checked(path, schema_name)
+    return columns, meta
 
 
 def _column(chunked):
@@ -215,6 +215,8 @@ def _column(chunked):
     width = kind.bit_width // 8
     parts = []
     for arr in chunked.chunks:
+        if len(arr) == 0:
+            continue
         validity, data = arr.buffers()[:2]
         values = np.frombuffer(data, dtype=dtype, count=len(arr), offset=arr.offset * width)
         if arr.null_count:
@@ -227,8 +229,8 @@ def _column(chunked):
 
 
 def _read_checked(path, schema_name: str):
-    """The Arrow table and metadata of a contract table whose schema, version and columns
-    have been checked."""
+    """The Arrow table, its columns as numpy arrays and the metadata of a contract table whose
+    schema, version and columns have been checked."""
     expected = load_schema(schema_name)
     meta = read_metadata(path)
     tag = meta.get("schema")
@@ -249,8 +251,9 @@ def _read_checked(path, schema_name: str):
         table = pq.ParquetFile(path).read()  # (pq.read_table goes through pyarrow.dataset, which imports pandas)
     except (pa.ArrowInvalid, OSError) as exc:
         raise InputError(f"cannot read the Parquet data ({str(exc).splitlines()[0][:120]})", file=path) from None
-    validate({c: _column(table.column(c)) for c in table.column_names}, expected, str(path))
-    return table, meta
+    columns = {c: _column(table.column(c)) for c in table.column_names}
+    validate(columns, expected, str(path))
+    return table, columns, meta
 
 
 def _article(word: str) -> str:

@@ -116,3 +116,34 @@ def test_writing_replaces_an_existing_file_atomically(tmp_path):
     write_table(path, _cols(7), "telemetry", "test", {}, [])
     assert len(read_table(path, "telemetry")[0]) == 7
     assert [p.name for p in tmp_path.iterdir()] == ["t.parquet"]
+
+
+def test_read_columns_matches_read_table_with_nulls_and_chunks(tmp_path):
+    # identify reads without pandas, from Arrow's buffers: nulls become NaN, as pandas makes them,
+    # and a table written in several row groups reads the same.
+    from rocketid_cli.tables import read_columns
+    path = tmp_path / "t.parquet"
+    write_table(path, _cols(7), "telemetry", "test", {}, [])
+    table = pq.read_table(path)
+    alt = pa.array([0.0, None, 2.0, 3.0, None, 5.0, 6.0])
+    table = table.set_column(table.schema.get_field_index("altitude"), table.schema.field("altitude"), alt)
+    pq.write_table(table, path, row_group_size=3)
+    cols, meta = read_columns(path, "telemetry")
+    frame, _ = read_table(path, "telemetry")
+    assert meta["schema"] == "telemetry/1"
+    for c in frame.columns:
+        np.testing.assert_array_equal(cols[c], frame[c].to_numpy(dtype=float))
+    assert np.isnan(cols["altitude"][[1, 4]]).all()
+
+
+def test_identify_reads_and_writes_without_pandas(tmp_path):
+    import subprocess
+    import sys
+    path, out = tmp_path / "t.parquet", tmp_path / "o.parquet"
+    write_table(path, _cols(7), "telemetry", "test", {}, [])
+    code = ("import sys\nfrom rocketid_cli.tables import read_columns, write_table\n"
+            f"cols, _ = read_columns({str(path)!r}, 'telemetry')\n"
+            f"write_table({str(out)!r}, cols, 'telemetry', 'test', {{}}, [])\n"
+            "assert 'pandas' not in sys.modules, 'pandas was imported'\n")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr

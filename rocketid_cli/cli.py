@@ -128,11 +128,23 @@ def _guard(debug: bool, work):
             raise
         _fail(f"{exc.filename or 'a file'}: {exc.strerror or exc}", 2)
     except KeyboardInterrupt:
-        if previous is interrupt.exit_at_once:  # the console script: every cleanup has run; skip the slow teardown
-            interrupt.exit_at_once()
-        _fail("interrupted; no output was written", 130)
+        _interrupted(previous)
+    except SystemError:
+        # A Ctrl-C that lands while numba loads a kernel from its cache is raised inside its
+        # unpickler, and the compiled dispatcher reports it as a SystemError: still the Ctrl-C.
+        if not interrupt.requested():
+            raise
+        _interrupted(previous)
     finally:
         interrupt.restore(previous)
+
+
+def _interrupted(previous) -> None:
+    from . import interrupt
+
+    if previous is interrupt.exit_at_once:  # the console script: every cleanup has run; skip the slow teardown
+        interrupt.exit_at_once()
+    _fail("interrupted; no output was written", 130)
 
 
 def _say(quiet: bool, text: str) -> None:

@@ -65,3 +65,21 @@ def test_ctrl_c_during_identify_smooth(tmp_path):
     assert subprocess.run([SCRIPT, "simulate", "--seed", "4", "--rate", "50", "-o", str(tel), "-q"]).returncode == 0
     cmd = lambda d: [SCRIPT, "identify", str(tel), "--smooth", "-o", str(d / "id.parquet")]  # noqa: E731
     _cases(tmp_path, "identify", cmd, 4.0, ["id.parquet"])
+
+
+def test_a_ctrl_c_inside_numbas_cache_loader_is_still_the_ctrl_c():
+    # Numba's compiled dispatcher reports a KeyboardInterrupt raised in its unpickler (a kernel
+    # loaded from the cache when the signal lands) as a SystemError; that is still exit 130.
+    # A SystemError without a Ctrl-C is a real error and is raised.
+    code = ("from rocketid_cli import cli, interrupt\n"
+            "def work():\n"
+            "    interrupt._requested = {flag}\n"
+            "    raise SystemError('CPUDispatcher returned a result with an exception set')\n"
+            "try:\n"
+            "    cli._guard(False, work)\n"
+            "except cli.typer.Exit as exc:  # (the command line turns it into the exit status)\n"
+            "    raise SystemExit(exc.exit_code) from None\n")
+    done = subprocess.run([sys.executable, "-c", code.format(flag=True)], capture_output=True, text=True)
+    assert done.returncode == 130 and done.stderr.strip() == "rocketid: interrupted; no output was written", done.stderr
+    done = subprocess.run([sys.executable, "-c", code.format(flag=False)], capture_output=True, text=True)
+    assert done.returncode == 1 and "SystemError" in done.stderr

@@ -7,9 +7,18 @@ import os
 import sys
 
 
+# The garbage collector's first generation is collected after this many net allocations
+# (Python's default is 700). Importing numba, numpy, pyarrow and rich allocates millions of
+# objects, and each collection walks the young ones: 0.15-0.3 s of a short command. Collections
+# still run, so a long batch's memory stays bounded.
+GC_ALLOCATIONS = 100_000
+
+
 def main() -> None:
+    import gc
     import signal
 
+    gc.set_threshold(GC_ALLOCATIONS, 50, 100)
     from .interrupt import exit_at_once
 
     signal.signal(signal.SIGINT, exit_at_once)

@@ -204,12 +204,15 @@ def read_columns(path, schema_name: str) -> tuple[dict, dict]:
     return columns, meta
 
 
+_NUMPY_TYPES = {"double": np.float64, "float": np.float32, "int64": np.int64, "int32": np.int32, "int16": np.int16,
+                "int8": np.int8, "uint64": np.uint64, "uint32": np.uint32, "uint16": np.uint16, "uint8": np.uint8}
+
+
 def _column(chunked):
     """A numeric Arrow column as a numpy array read from its buffers, nulls as NaN (pyarrow's
     own to_numpy imports pandas, 0.4-0.5 s of a command); any other type through to_numpy."""
     kind = chunked.type
-    dtype = {"double": np.float64, "float": np.float32, "int64": np.int64, "int32": np.int32, "int16": np.int16,
-             "int8": np.int8, "uint64": np.uint64, "uint32": np.uint32, "uint16": np.uint16, "uint8": np.uint8}.get(str(kind))
+    dtype = _NUMPY_TYPES.get(str(kind))
     if dtype is None:
         return chunked.to_numpy()
     width = kind.bit_width // 8

@@ -53,11 +53,16 @@ class FilterSettings:
     # refined this many times per update.
     adapt_time: float = 10.0
     adapt_iterations: float = 3.0
+    # How the noise adapts: "vb" (above), or "matching", Mehra's innovation-based covariance
+    # matching (R = the innovations' mean square less the predicted readings' spread, over the
+    # same forgetting time), kept for comparison: docs/method.md has both figures.
+    adapt_method: str = "vb"
     drop_time: float = 2.0  # s a channel's adapted noise may stay above its ceiling before it is dropped
     elevator_hold: str = "mean"  # the elevator held over an interval: "mean" of its two end samples, or "start"
 
 
 HOLDS = ("mean", "start")
+ADAPT_METHODS = ("vb", "matching")
 
 
 def held_elevator(elevator, hold: str = "mean"):
@@ -109,6 +114,7 @@ class LoopConfig(NamedTuple):
     adapt_time: float  # s, 0: constant R
     adapt_iterations: int
     drop_time: float  # s
+    adapt_matching: bool  # covariance matching instead of variational Bayes
 
 
 class Readings(NamedTuple):
@@ -189,7 +195,9 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
                      float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
                      float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
-                     float(settings.drop_time))
+                     float(settings.drop_time), settings.adapt_method == "matching")
+    if settings.adapt_method not in ADAPT_METHODS:
+        raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
     t = np.ascontiguousarray(t, dtype=float)
     f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
     readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
@@ -365,7 +373,9 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                 out.innov[k, idx[a]] = y[a]
                 out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
             out.nis[k] = q / n_sel
-            if cfg.adapt_time > 0.0:
+            if cfg.adapt_time > 0.0 and cfg.adapt_matching:
+                xu, Pu = _match_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating)
+            elif cfg.adapt_time > 0.0:
                 xu, Pu = _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
                                        gating)
             x[:] = xu
@@ -437,7 +447,36 @@ def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, c
             carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread[a, a], 0.0)
             R[a, a] = _noise_var(carry, noise, j) + extra[j]
         xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
-    for a in range(n_sel):
+    _watch_ceiling(idx, k, t, noise, cfg, carry, out)
+    return xu, Pu
+
+
+@kernel
+def _match_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
+    """The covariance-matching measurement update (Mehra 1972, innovation-based, diagonal R):
+    each channel's variance is the forgetting-weighted mean of its innovation squared less the
+    predicted reading's spread, S_jj - R_jj, never under the given R; the update is then made
+    once with it. It keeps the weight and the weighted sum in carry.vb_alpha and vb_beta, so
+    the forgetting and :func:`_noise_var` are the VB's. A reading weighed down at the gate
+    (``extra`` > 0) counts at most as one at the gate (``gating`` sigmas). Return (x, P)."""
+    for a in range(idx.size):
+        j = idx[a]
+        y2 = y[a] ** 2
+        if extra[j] > 0.0:
+            y2 = min(y2, gating**2 * S[a, a])
+        carry.vb_alpha[j] += 1.0
+        carry.vb_beta[j] += y2 - (S[a, a] - R[a, a])
+        R[a, a] = _noise_var(carry, noise, j) + extra[j]
+    xu, Pu, _y, _S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+    _watch_ceiling(idx, k, t, noise, cfg, carry, out)
+    return xu, Pu
+
+
+@kernel
+def _watch_ceiling(idx, k, t, noise, cfg, carry, out):
+    """Write the adapted noise of the channels read at k, and drop one whose noise has stayed
+    above its ceiling for cfg.drop_time, once the gate applies, from the time it went over."""
+    for a in range(idx.size):
         j = idx[a]
         var = _noise_var(carry, noise, j)
         out.noise_std[k, j] = np.sqrt(var)
@@ -448,7 +487,6 @@ def _adapt_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, c
                 carry.dropped_at[j] = carry.ceiling_since[j]
         else:
             carry.ceiling_since[j] = np.nan
-    return xu, Pu
 
 
 @kernel

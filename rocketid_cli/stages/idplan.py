@@ -336,4 +336,4 @@ def _filter_settings(tuning):
     section = dict(tuning.get("filter", {}))
     smooth = section.pop("elevator_smoothing", True)
     lag = float(section.pop("elevator_lag", inputs.DEFAULT_LAG))
-    return FilterSettings(**{k: v if k == "elevator_hold" else float(v) for k, v in section.items()}), smooth, lag
+    return FilterSettings(**{k: v if k in ("elevator_hold", "adapt_method") else float(v) for k, v in section.items()}), smooth, lag

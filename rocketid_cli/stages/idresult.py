@@ -104,6 +104,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
                               "given_sigma": plan.noise[c].sigma, "unit": UNITS[c]}
                           for j, c in enumerate(plan.channels)} if result.noise_std is not None else None,
         "adapt_time_s": fs.adapt_time,
+        "adapt_method": fs.adapt_method,
         "dropped_channels": result.dropped,
         "gate_rejections": result.rejected,
         "covariance_repairs": len(result.repairs),

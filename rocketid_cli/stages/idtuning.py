@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import tomllib
 
-from ..core.filter import HOLDS
+from ..core.filter import ADAPT_METHODS, HOLDS
 from ..core.rules import BIAS_PRIOR, GENERIC_PRIORS, STATE_WALK
 from ..errors import InputError, read_text
 from .idread import MEASURED
@@ -13,7 +13,7 @@ from .idread import MEASURED
 # The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
 TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
                    "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "nis_window",
-                              "adapt_time", "adapt_iterations", "drop_time", "elevator_hold", "elevator_smoothing", "elevator_lag"),
+                              "adapt_time", "adapt_iterations", "adapt_method", "drop_time", "elevator_hold", "elevator_smoothing", "elevator_lag"),
                    "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
 
 
@@ -49,6 +49,9 @@ def load_tuning(path) -> dict:
             elif (section, key) == ("filter", "elevator_hold"):
                 if value not in HOLDS:
                     raise InputError(f"key 'filter.elevator_hold': expected one of {', '.join(map(repr, HOLDS))}, got {value!r}", file=path)
+            elif (section, key) == ("filter", "adapt_method"):
+                if value not in ADAPT_METHODS:
+                    raise InputError(f"key 'filter.adapt_method': expected one of {', '.join(map(repr, ADAPT_METHODS))}, got {value!r}", file=path)
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise InputError(f"key '{section}.{key}': expected a number >= 0, got {value!r}", file=path)
             elif (section, key) in POSITIVE and value == 0:

@@ -44,9 +44,10 @@ CASES = {  # name: (log, map or None (recognised), vehicle, team's curve or None
 }
 
 
-def run_case(name, out):
+def run_case(name, out, extra=()):
     log, cmap, vehicle, _ = CASES[name]
-    cmd = [sys.executable, "-m", "rocketid_cli", "run", str(LOGS / log), "--vehicle", str(HERE / vehicle), "--out-dir", str(out), "-q"]
+    cmd = [sys.executable, "-m", "rocketid_cli", "run", str(LOGS / log), "--vehicle", str(HERE / vehicle), "--out-dir", str(out), "-q",
+           *extra]
     if cmap:
         cmd += ["--map", str(HERE / cmap)]
     return subprocess.run(cmd, capture_output=True, text=True)

@@ -446,6 +446,29 @@ def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(
     assert errors["cd0"][0] < 0.01 and errors["cl_alpha"][0] < 0.10, errors
 
 
+def test_covariance_matching_also_finds_a_channel_noisier_than_its_given_sigma(flight, tmp_path):
+    # The same 10 m of extra altitude noise with [filter] adapt_method = "matching" (Mehra's
+    # covariance matching, kept for comparison): its noise also rises to about the real level.
+    tuning = tmp_path / "t.toml"
+    tuning.write_text('[noise]\naltitude = 1.0\n[filter]\nadapt_method = "matching"\n')
+    rng = np.random.default_rng(5)
+    src = _drop(flight, tmp_path / "noisy.parquet", [], lambda f: f.__setitem__("altitude", f["altitude"] + rng.normal(0, 10.0, len(f))))
+    r, _ = stage.identify(src, tuning_path=tuning)
+    adapted = r.metadata["adapted_noise"]["altitude"]
+    assert r.metadata["adapt_method"] == "matching"
+    assert adapted["given_sigma"] == 1.0 and 6.0 < adapted["final_sigma"] < 15.0, adapted
+
+
+def test_an_unknown_adapt_method_is_refused(tmp_path):
+    from rocketid_cli.errors import InputError
+    from rocketid_cli.stages.idtuning import load_tuning
+
+    bad = tmp_path / "t.toml"
+    bad.write_text('[filter]\nadapt_method = "sage-husa"\n')
+    with pytest.raises(InputError, match="adapt_method.*'vb', 'matching'"):
+        load_tuning(bad)
+
+
 def test_a_channel_that_fails_in_flight_is_dropped_and_named(flight, tmp_path):
     # The velocity channel goes wrong 12 s in (a ramp of 30 m/s per s): it is dropped with a
     # warning that names it and when, and the run goes on with the rest.

@@ -199,7 +199,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     if settings.adapt_method not in ADAPT_METHODS:
         raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
     t = np.ascontiguousarray(t, dtype=float)
-    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)
     readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
                         np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
     ceiling = np.full(m, np.inf) if R_ceiling is None else f64(R_ceiling)

@@ -11,7 +11,10 @@ variance raised), so a fault that lasts several samples moves the state by a bou
 each and barely teaches the adaptive noise. Several channels out
 at once are taken at once where the elevator has just stepped (``manoeuvre``: the vehicle
 answering a command), and are rejected as coincident spikes elsewhere. A sensor that fails
-for good is taken again after one sample and left to the divergence watch. Covariance
+for good is taken again after one sample and left to the divergence watch. While the
+predicted Mach number is in the barometer's transonic stretch (``transonic_low`` to
+``transonic_high``), the altitude is weighed down as a reading out of the gate is, by
+``transonic_sigma``. Covariance
 repairs are recorded; a
 non-finite state, or a normalised innovation squared (NIS / m) whose running mean over
 ``nis_window`` seconds stays above ``divergence_nis`` for ``divergence_time`` seconds, stops the
@@ -32,6 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import idmodels, ukf
+from .atmosphere import isa_point
 from .jit import kernel
 
 
@@ -59,6 +63,13 @@ class FilterSettings:
     adapt_method: str = "vb"
     drop_time: float = 2.0  # s a channel's adapted noise may stay above its ceiling before it is dropped
     elevator_hold: str = "mean"  # the elevator held over an interval: "mean" of its two end samples, or "start"
+    # The barometer's transonic stretch: while the predicted Mach number is in [low, high] the
+    # altitude's variance is raised by transonic_sigma² (m²; shocks over the static port), and
+    # its readings neither meet the gate nor teach the adapted noise more than one at the gate
+    # would; high = 0 takes it as it is throughout.
+    transonic_low: float = 0.8
+    transonic_high: float = 1.1
+    transonic_sigma: float = 200.0
 
 
 HOLDS = ("mean", "start")
@@ -96,6 +107,7 @@ class FilterResult:
     P_history: np.ndarray | None = None  # (K, n, n) posterior covariances, kept for the smoother
     noise_std: np.ndarray | None = None  # (K, m) the adapted measurement noise, one sigma, after each step
     dropped: dict = field(default_factory=dict)  # channel -> time (s) from which it was dropped
+    transonic: np.ndarray | None = None  # (K,) bool, the altitude weighed down as transonic at that step
 
 
 # --- the records the compiled loop reads ------------------------------------------------------
@@ -115,6 +127,9 @@ class LoopConfig(NamedTuple):
     adapt_iterations: int
     drop_time: float  # s
     adapt_matching: bool  # covariance matching instead of variational Bayes
+    transonic_low: float  # Mach: the altitude is weighed down from here
+    transonic_high: float  # to here (0: never)
+    transonic_var: float  # m², added to its variance there
 
 
 class Readings(NamedTuple):
@@ -150,6 +165,7 @@ class Outputs(NamedTuple):
     P_history: np.ndarray  # (K, n, n), or (0, n, n) when not kept
     repair_log: np.ndarray  # (_MAX_REPAIRS, 3): step, kind, amount
     noise_std: np.ndarray  # (K, m) adapted measurement noise, one sigma
+    transonic: np.ndarray  # (K,) bool, the altitude weighed down as transonic
 
 
 class Carry(NamedTuple):
@@ -195,7 +211,8 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
                      float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
                      float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
-                     float(settings.drop_time), settings.adapt_method == "matching")
+                     float(settings.drop_time), settings.adapt_method == "matching", float(settings.transonic_low),
+                     float(settings.transonic_high), float(settings.transonic_sigma) ** 2)
     if settings.adapt_method not in ADAPT_METHODS:
         raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
     t = np.ascontiguousarray(t, dtype=float)
@@ -206,7 +223,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     noise = Noise(f64(Q_rate), f64(R_diag), ceiling, w.wm, w.wc)
     out = Outputs(np.full((K, n), np.nan), np.full((K, n), np.nan), np.full((K, m), np.nan), np.full((K, m), np.nan),
                   np.full(K, np.nan), np.zeros(m, dtype=np.int64), np.empty((K if keep_covariance else 0, n, n)),
-                  np.zeros((_MAX_REPAIRS, 3)), np.full((K, m), np.nan))
+                  np.zeros((_MAX_REPAIRS, 3)), np.full((K, m), np.nan), np.zeros(K, dtype=np.bool_))
     # The adapted noise starts at the given R with the weight of two readings (alpha = 1, as
     # Särkkä and Nummenmaa start it): the first innovations, where the model's error shows
     # most, move it at once; it then settles to a forgetting time's worth of readings.
@@ -235,7 +252,7 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
                           {c: int(out.rejected[j]) for j, c in enumerate(channels)}, repairs,
                           P_history=out.P_history if keep_covariance else None, noise_std=out.noise_std,
                           dropped={c: float(carry.dropped_at[j]) for j, c in enumerate(channels)
-                                   if np.isfinite(carry.dropped_at[j])})
+                                   if np.isfinite(carry.dropped_at[j])}, transonic=out.transonic)
     k_stop = int(carry.counters[_STEP])
     if status == _BROKE_DOWN:
         result.diverged_at = float(t[k_stop])
@@ -270,6 +287,7 @@ def _grown_channels(out, channels, t, t0, t1, level):
 
 
 CHUNK = 200  # steps per compiled call between progress reports
+ALTITUDE = 0  # the altitude's state index, and so what the altitude channel reads (idmodels.channel_record)
 # A reading taken while it stays out of the gate (the vehicle seen first by one sensor) counts in
 # full up to this many gates out; beyond, it is weighed down to that (a fault of several samples)
 FAULT_WEIGHT = 4.0
@@ -315,10 +333,16 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
             carry.vb_beta[j] *= rho
     for j in range(m):
         out.noise_std[k, j] = np.sqrt(_noise_var(carry, noise, j))
+    transonic = False
+    if cfg.transonic_high > 0.0:  # the barometer's transonic stretch, by the predicted Mach number
+        mach = x[1] / isa_point(x[0] + model.site)[3]
+        transonic = cfg.transonic_low <= mach <= cfg.transonic_high
+    out.transonic[k] = transonic
     sel = np.empty(m, dtype=np.int64)
     n_sel = 0
     for j in range(m):
-        if np.isfinite(Z[k, j]) and not np.isfinite(carry.dropped_at[j]):
+        if np.isfinite(Z[k, j]) and not np.isfinite(carry.dropped_at[j]) \
+                and not (transonic and reads.state[j] == ALTITUDE and not np.isfinite(cfg.transonic_var)):
             sel[n_sel] = j
             n_sel += 1
     if n_sel == 0:
@@ -335,7 +359,11 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     if kind == ukf.REPAIR_FAILED:
         return _BROKE_DOWN
     sigmas = ukf.sigma_points_k(x, L)
-    extra = np.zeros(m)  # variance added to a reading taken while out of the gate (Huber)
+    extra = np.zeros(m)  # variance added to a reading taken while out of the gate (Huber), or transonic
+    if transonic and np.isfinite(cfg.transonic_var):
+        for j in range(m):
+            if reads.state[j] == ALTITUDE:
+                extra[j] = cfg.transonic_var
     done = False
     while not done:
         idx = sel[:n_sel].copy()

@@ -64,7 +64,8 @@ def _check_drag(plan, cols):
         return
     med = float(np.median(cd[strong]))
     bad = strong & ((cd <= 0.0) | (cd > CD_MAX))
-    if med <= 0.0 or med > CD_MAX or bad.mean() > GUARD_BAD_FRACTION:
+    share = float(bad.sum() / strong.sum())  # of the loaded rows, as the message says
+    if med <= 0.0 or med > CD_MAX or share > GUARD_BAD_FRACTION:
         k = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.flatnonzero(strong)[0])
         what = "at or under zero, which is no drag at all" if cd[k] <= 0.0 else f"above {CD_MAX:g}, more than any rocket's"
         if "accel_x" in plan.channels:
@@ -73,7 +74,7 @@ def _check_drag(plan, cols):
             check = ("the altitude alone does not carry the drag there (a barometer disturbed near Mach 1 or by the "
                      "airframe's wake, a filtered or lagging altitude); check the vehicle's mass and reference area, or "
                      "give --start/--end around a clean stretch")
-        raise WorkFailed(f"the drag coefficient came out {cd[k]:.3g} at t = {t[k]:.2f} s ({100 * bad.mean():.0f} % of the "
+        raise WorkFailed(f"the drag coefficient came out {cd[k]:.3g} at t = {t[k]:.2f} s ({100 * share:.0f} % of the "
                          f"rows where the dynamic pressure is over {100 * GUARD_Q_FRACTION:.0f} % of its peak are out of range; "
                          f"median {med:.3g}), {what}: {check}; no output written", file=plan.source)
 

@@ -28,6 +28,25 @@ class IdentifyResult:
     settings: dict  # the command's settings, for the file's metadata
 
 
+STRETCH_JOIN = 0.5  # s: runs of transonic steps closer than this are one stretch
+
+
+def transonic_stretches(t, flags) -> list:
+    """Return the (start s, end s) of each run of steps at which ``flags`` (K,) is set (the
+    altitude left out as transonic), runs under STRETCH_JOIN apart joined; [] for None."""
+    if flags is None or not np.any(flags):
+        return []
+    f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
+    edges = np.flatnonzero(np.diff(f.astype(np.int8)))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2]):
+        if out and t[a] - out[-1][1] < STRETCH_JOIN:  # a Mach number hovering at the band's edge
+            out[-1] = (out[-1][0], float(t[b - 1]))
+        else:
+            out.append((float(t[a]), float(t[b - 1])))
+    return out
+
+
 def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> IdentifyResult:
     """Return the table and metadata of the outcome of ``plan``'s passes (and of auto's
     ``comparison`` of two models, or None); ``settings`` are the command's, for the file."""
@@ -44,6 +63,12 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         warnings.append(f"{ch} was dropped from t = {when:.2f} s: its innovations stayed past what a working sensor gives "
                         f"(its adapted noise over {NOISE_CEILING[ch]:g} {UNITS[ch]} for {fs.drop_time:g} s); the rest of the "
                         "window uses the other channels")
+    transonic = transonic_stretches(t, result.transonic) if "altitude" in plan.channels else []
+    if transonic:
+        spans = ", ".join(f"{a:.2f} to {b:.2f} s" for a, b in transonic)
+        warnings.append(f"the altitude was weighed down (its noise raised by {fs.transonic_sigma:g} m) from {spans}, where "
+                        f"the Mach number was {fs.transonic_low:g} to {fs.transonic_high:g}: shocks over a barometer's static "
+                        "port make it read wrong there")
     if result.repairs:
         warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
     columns_ = columns(layout, result, t, plan.elevator, plan.mass, plan.airframe, plan.channels)
@@ -106,6 +131,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         "adapt_time_s": fs.adapt_time,
         "adapt_method": fs.adapt_method,
         "dropped_channels": result.dropped,
+        "transonic_altitude": [[a, b] for a, b in transonic],
         "gate_rejections": result.rejected,
         "covariance_repairs": len(result.repairs),
         "warnings": warnings,

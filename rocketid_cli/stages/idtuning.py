@@ -13,7 +13,8 @@ from .idread import MEASURED
 # The tuning file's sections and the keys each takes ([prior.<name>] is a table per parameter).
 TUNING_SECTIONS = {"noise": MEASURED + ("elevator",), "process": tuple(STATE_WALK) + ("parameters",),
                    "filter": ("alpha", "beta", "kappa", "gate", "gate_release", "max_substep", "divergence_nis", "nis_window",
-                              "adapt_time", "adapt_iterations", "adapt_method", "drop_time", "elevator_hold", "elevator_smoothing", "elevator_lag"),
+                              "adapt_time", "adapt_iterations", "adapt_method", "drop_time", "elevator_hold", "elevator_smoothing", "elevator_lag",
+                              "transonic_low", "transonic_high", "transonic_sigma"),
                    "prior": tuple(GENERIC_PRIORS), "bias": tuple(BIAS_PRIOR)}
 
 
@@ -52,6 +53,8 @@ def load_tuning(path) -> dict:
             elif (section, key) == ("filter", "adapt_method"):
                 if value not in ADAPT_METHODS:
                     raise InputError(f"key 'filter.adapt_method': expected one of {', '.join(map(repr, ADAPT_METHODS))}, got {value!r}", file=path)
+            elif (section, key) == ("filter", "transonic_sigma") and value == math.inf:
+                pass  # the altitude left out of the transonic stretch
             elif isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
                 raise InputError(f"key '{section}.{key}': expected a number >= 0, got {value!r}", file=path)
             elif (section, key) in POSITIVE and value == 0:

@@ -107,16 +107,15 @@ def test_telemega_drag_follows_the_teams_cfd(outcomes):
     _follows_team(*outcomes("telemega"), "telemega")
 
 
-@pytest.mark.xfail(strict=True, reason="measured 0.65 of the team's curve (median cd 0.217 against 0.335): the TeleMetrum's "
-                                        "accelerometer, quantised at 0.53 m/s², gives 30 % less drag than the TeleMega's on the "
-                                        "same flight, and its bias comes out 0.66 m/s²")
 def test_telemetrum_drag_follows_the_teams_cfd(outcomes):
+    # Measured 0.83 of the team's curve (0.281 against 0.339); 0.65 before the barometer was
+    # weighed down from Mach 0.8 to 1.1.
     _follows_team(*outcomes("telemetrum"), "telemetrum")
 
 
-@pytest.mark.xfail(strict=True, reason="measured: TeleMega 0.283, TeleMetrum 0.217 (30 % apart); nothing in either log says "
-                                        "which accelerometer's scale is right")
 def test_the_two_prometheus_loggers_agree(outcomes):
+    # Measured: TeleMega 0.271, TeleMetrum 0.281 (4 % apart; 30 % before the transonic barometer
+    # was weighed down).
     cds = [loaded_drag(outcomes(n)[1], n)[0] for n in ("telemega", "telemetrum") if outcomes(n)[0].returncode == 0]
     assert len(cds) == 2, "both Prometheus logs must identify"
     assert abs(cds[0] / cds[1] - 1) <= 0.10, f"TeleMega {cds[0]:.3f} against TeleMetrum {cds[1]:.3f}"
@@ -160,13 +159,14 @@ def test_cats_logs_identify_without_diverging(outcomes, name):
 
 
 MEASURED = {  # name: (median cd / team's curve, what the data say); see docs/accuracy.md
-    "camoes": (0.68, "0.60 against the air-brake table's 0.89 at the logged deployment (the clean curve gives 0.70)"),
-    "genesis": (1.33, "0.73 against the constant 0.55; flown from the window's start, 0.55 overshoots the apogee by 96 m "
-                      "and the identified drag undershoots it by 88 m"),
+    "camoes": (0.69, "0.62 against the air-brake table's 0.89 at the logged deployment (the clean curve gives 0.70)"),
+    "genesis": (1.31, "0.72 against the constant 0.55; flown from the window's start, the climb needs about 0.62 "
+                      "(docs/accuracy.md)"),
     "halcyon": (0.47, "0.20 against 0.42; with the stated 25.3 kg, 0.20 reproduces the 3468 m apogee from the boost's "
                       "speed and 0.42 falls 410 m short"),
-    "lince": (0.63, "0.42 against 0.66; the accelerometer's drag integrates to 94 m/s over the coast where the climb and "
-                    "the coast's duration need about 140"),
+    "lince": (0.50, "0.33 against 0.66; the window starts at Mach 1.0 with the barometer weighed down to Mach 0.8, and "
+                    "the accelerometer's drag integrates to 94 m/s over the coast where the climb and the coast's duration "
+                    "need about 140"),
 }
 
 
@@ -184,7 +184,7 @@ def test_the_telemega_result_says_it_is_ill_conditioned_on_the_launch_section(ou
     assert any("ill-conditioned on the vehicle's [launch] section" in w and "cd0" in w for w in meta["warnings"])
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the TeleMega's final cd0 is 0.265 with [launch] and 0.125 without (53 % "
+@pytest.mark.xfail(strict=True, reason="measured: the TeleMega's final cd0 is 0.257 with [launch] and 0.145 without (44 % "
                                        "apart); without the rail's elevation the boost fit's start state is another flight's")
 def test_the_telemega_drag_holds_without_the_launch_section(outcomes):
     done, out = outcomes("telemega")
@@ -241,12 +241,12 @@ def _loaded_sigma(d) -> float:
 
 
 AGREE = {  # name: None where the two agree within both sigmas, else the measured figures (docs/accuracy.md)
-    "telemega": "0.363 ± 0.017 from the altitude against 0.283 ± 0.013 with the accelerometer",
-    "telemetrum": "0.365 ± 0.018 from the altitude against 0.217 ± 0.008 with the accelerometer",
+    "telemega": "0.374 ± 0.046 from the altitude against 0.271 ± 0.014 with the accelerometer",
+    "telemetrum": "0.375 ± 0.046 from the altitude against 0.281 ± 0.006 with the accelerometer",
     "jackpot": None,
-    "camoes": "0.840 ± 0.028 from the altitude against 0.599 ± 0.019 with the accelerometer",
+    "camoes": "0.761 ± 0.070 from the altitude against 0.616 ± 0.014 with the accelerometer",
     "genesis": None,
-    "halcyon": "0.285 ± 0.018 from the altitude against 0.200 ± 0.006 with the accelerometer",
+    "halcyon": "0.289 ± 0.017 from the altitude against 0.200 ± 0.003 with the accelerometer",
 }
 
 
@@ -267,8 +267,8 @@ def test_the_altitude_alone_agrees_with_the_accelerometer(outcomes, altitude_onl
 
 
 ALTITUDE_TEAM = {"telemega": None, "telemetrum": None, "camoes": None,
-                 "genesis": "1.34 (0.736 against 0.55, as with the accelerometer)",
-                 "halcyon": "0.67 (0.285 against 0.425)"}
+                 "genesis": "1.29 (0.709 against 0.55, as with the accelerometer)",
+                 "halcyon": "0.68 (0.289 against 0.425)"}
 
 
 @pytest.mark.parametrize("name", sorted(ALTITUDE_TEAM))

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from rocketid_cli.core.atmosphere import isa
 from rocketid_cli.errors import InputError, UsageError, WorkFailed
 from rocketid_cli.stages import identify as stage
 from rocketid_cli.stages import simulate as sim
@@ -467,6 +468,37 @@ def test_an_unknown_adapt_method_is_refused(tmp_path):
     bad.write_text('[filter]\nadapt_method = "sage-husa"\n')
     with pytest.raises(InputError, match="adapt_method.*'vb', 'matching'"):
         load_tuning(bad)
+
+
+def test_the_barometer_is_weighed_down_through_the_transonic_stretch(flight, tmp_path):
+    # Shocks over the static port near Mach 1 make a barometer read tens of metres off, smoothly
+    # enough to pass the gate. This flight is subsonic, so the band is moved to Mach 0.45-0.55
+    # and a smooth 60 m port error added there; the speed channel is left out, so the drag
+    # rests on the altitude and a_x.
+    frame, _ = read_table(flight, "telemetry")
+    mach = frame["velocity"].to_numpy() / isa(frame["altitude"].to_numpy() + default_vehicle().site_altitude)[3]
+    band = (mach > 0.45) & (mach < 0.55) & (frame["time"].to_numpy() > 8.0)
+    assert band.sum() > 10
+    hump = np.where(band, 60.0 * np.sin(np.pi * np.clip((mach - 0.45) / 0.1, 0, 1)), 0.0)
+    def spoil(f):
+        f["altitude"] += hump
+    clean = _drop(flight, tmp_path / "clean.parquet", ["velocity"])
+    src = _drop(flight, tmp_path / "port.parquet", ["velocity"], spoil)
+    runs = {}
+    for name, text in {"flag": "transonic_low = 0.45\ntransonic_high = 0.55\n", "off": "transonic_high = 0\n",
+                       "out": "transonic_low = 0.45\ntransonic_high = 0.55\ntransonic_sigma = inf\n"}.items():
+        tuning = tmp_path / f"{name}.toml"
+        tuning.write_text("[filter]\n" + text)
+        runs[name], _ = stage.identify(src, tuning_path=tuning)
+    ref, _ = stage.identify(clean)
+    flagged = runs["flag"].metadata["transonic_altitude"]
+    assert flagged and runs["off"].metadata["transonic_altitude"] == []
+    assert any(w.startswith("the altitude was weighed down") for w in runs["flag"].warnings), runs["flag"].warnings
+    sel = band[np.searchsorted(frame["time"].to_numpy(), ref.columns["time"])]
+    err = {k: float(np.max(np.abs(r.columns["cd"][sel] / ref.columns["cd"][sel] - 1))) for k, r in runs.items()}
+    # Measured: the drag's worst error over the stretch 1.0 % weighed down (200 m), 1.1 % left
+    # out, 3.6 % taken as it is
+    assert err["flag"] < 0.5 * err["off"] and err["out"] < 0.5 * err["off"], err
 
 
 def test_a_channel_that_fails_in_flight_is_dropped_and_named(flight, tmp_path):

@@ -87,6 +87,44 @@ def detect_burnout(t, accel_x, liftoff):
     return float(t[k])
 
 
+def later_burns(t, accel_x, burnout, until=None, limit=4):
+    """Return the burns after the first motor's ``burnout`` (s) and before ``until`` (s), as
+    (ignition s, burnout s) pairs, at most ``limit``: a later stage's motor or an air-start.
+    In a coast the axial specific force is the drag's, negative; another motor is a specific
+    force above 2 g for 0.2 s (an ejection's shock is shorter, and comes after ``until``). Its
+    ignition is the last sample at or under zero before that, its burnout as
+    :func:`detect_burnout` finds the first's (None while it still burns at the log's end)."""
+    if accel_x is None or burnout is None:
+        return []
+    seen = np.isfinite(accel_x)
+    ts, a = t[seen], accel_x[seen]
+    horizon = ts < (until if until is not None else np.inf)
+    burns = []
+    while len(burns) < limit and burnout is not None:
+        after = (ts > burnout) & horizon
+        i = _sustained(ts, after & (a > 2.0 * G0), 0.2)
+        if i is None:
+            break
+        quiet = np.flatnonzero(after[: i + 1] & (a[: i + 1] <= 0.0))
+        ignition = float(ts[quiet[-1]]) if quiet.size else float(ts[i])
+        burnout = detect_burnout(ts, a, ignition)
+        burns.append((ignition, burnout))
+    return burns
+
+
+def coasts(burnout, burns, end):
+    """Return the unpowered stretches as (start s, end s): from each motor's burnout to the
+    next one's ignition, the last to ``end``."""
+    out, last = [], burnout
+    for ignition, next_burnout in burns:
+        out.append((last, ignition))
+        if next_burnout is None:
+            return out
+        last = next_burnout
+    out.append((last, end))
+    return out
+
+
 def climb_rate(t, altitude, span=0.5):
     """Return dh/dt (m/s) at every sample: the slope of a local straight-line fit to the
     finite altitudes within ``span`` s either side (NaN where fewer than 3 samples)."""

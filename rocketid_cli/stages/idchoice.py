@@ -60,25 +60,36 @@ class ModelChoice:
 def detect_window(flight, start=None, end=None) -> Window:
     """Return the unpowered segment: from BURNOUT_MARGIN after burnout (past a barometer
     transient there) to the end of useful data (the accelerometer's last reading, an ejection
-    shock, the speed falling under SLOW_SPEED, or the log's end, whichever comes
-    first; without an accelerometer over the coast, the barometric apogee); ``start`` and
-    ``end`` (s) override. Without an accelerometer, burnout is the climb rate's peak."""
+    shock, the next motor's ignition, the speed falling under SLOW_SPEED, or the log's end,
+    whichever comes first; without an accelerometer over the coast, the barometric apogee);
+    ``start`` and ``end`` (s) override. Without an accelerometer, burnout is the climb rate's
+    peak. A flight with later motors (stages, an air-start) has several coasts; the window is
+    the longest."""
     t, h = flight.time, flight.channels["altitude"]
     ax = flight.channels.get("accel_x", np.full(t.size, np.nan))
     reasons = []
-    burnout = None
+    apogee_t = events.detect_apogee(t, h)[0]
+    burnout = flight.meta.get("burnout_time")
+    if burnout is None:
+        liftoff = events.detect_liftoff(t, flight.channels.get("accel_x"), h)
+        burnout = events.detect_burnout(t, flight.channels.get("accel_x"), liftoff)
+        if burnout is None and not flight.has("accel_x"):
+            burnout = events.detect_burnout_altitude(t, h, liftoff, apogee_t)
+    # A later stage's motor (or an air-start) ends a coast: the window is the longest one.
+    burns = events.later_burns(t, flight.channels.get("accel_x"), burnout,
+                               None if apogee_t is None else apogee_t - CHUTE_BEFORE_APOGEE)
     if start is None:
-        burnout = flight.meta.get("burnout_time")
-        if burnout is None:
-            liftoff = events.detect_liftoff(t, flight.channels.get("accel_x"), h)
-            burnout = events.detect_burnout(t, flight.channels.get("accel_x"), liftoff)
-            if burnout is None and not flight.has("accel_x"):
-                burnout = events.detect_burnout_altitude(t, h, liftoff, events.detect_apogee(t, h)[0])
         if burnout is None:
             what = ("no sustained deceleration after a boost" if flight.has("accel_x")
                     else "no climb whose rate peaks after a liftoff")
             raise InputError(f"no burnout found in the telemetry ({what}); pass --start", file=flight.path,
                              column="accel_x" if flight.has("accel_x") else "altitude")
+        if burns:
+            unpowered = events.coasts(burnout, burns, float(t[-1]))
+            burnout = max(unpowered, key=lambda c: c[1] - c[0])[0]
+            fired = ", ".join(f"{a:.2f} s" for a, _ in burns)
+            reasons.append(f"{len(burns) + 1} motors (ignitions after the first at {fired}): the longest of the "
+                           f"{len(unpowered)} coasts")
         start = burnout + BURNOUT_MARGIN
         reasons.append(f"start {BURNOUT_MARGIN:g} s after burnout at {burnout:.2f} s")
         # A barometer often reads a transient at burnout (the wake, ejection, airbrakes): the
@@ -92,10 +103,11 @@ def detect_window(flight, start=None, end=None) -> Window:
                 reasons.append(f"moved past the barometer's burnout transient (altitude under {h_b:.0f} m until "
                                f"{t[low[-1]]:.2f} s)")
     else:
+        burnout = None  # (the window's start is the user's)
         reasons.append("start from --start")
+    ignition = next((a for a, _ in burns if a > start), None)
     if end is None:
         end, why = float(t[-1]), "end of the log"
-        apogee_t = events.detect_apogee(t, h)[0]
         seen = np.flatnonzero(np.isfinite(ax))
         if seen.size == 0 or t[seen[-1]] < start + MIN_WINDOW:
             # No accelerometer over the coast (an altimeter, or one that stopped): the drag
@@ -111,6 +123,8 @@ def detect_window(flight, start=None, end=None) -> Window:
         chute = np.flatnonzero((t > max(start + CHUTE_AFTER_START, apogee_t - CHUTE_BEFORE_APOGEE)) & (np.abs(ax) > CHUTE_LOAD))
         if chute.size and t[chute[0]] < end:
             end, why = float(t[chute[0]]) - CHUTE_MARGIN, f"a parachute (|a_x| > {CHUTE_LOAD / 9.80665:g} g) at {t[chute[0]]:.2f} s"
+        if ignition is not None and ignition < end:
+            end, why = ignition, f"the next motor's ignition at {ignition:.2f} s"
         if flight.has("velocity"):
             slow = np.flatnonzero((t > start + CHUTE_AFTER_START) & (flight.channels["velocity"] < SLOW_SPEED))
             if slow.size and t[slow[0]] < end:

@@ -10,6 +10,7 @@ from rocketid_cli.core.atmosphere import isa
 from rocketid_cli.errors import InputError, UsageError, WorkFailed
 from rocketid_cli.stages import identify as stage
 from rocketid_cli.stages import simulate as sim
+from rocketid_cli.stages.common import accuracy_against_truth
 from rocketid_cli.tables import read_table, write_table
 from rocketid_cli.vehicle import default_vehicle
 
@@ -538,3 +539,31 @@ def test_a_drag_model_result_is_checked_against_leaving_out_the_launch_section(f
     moved = r.metadata["launch_sensitivity"]["without_launch"]["cd0"]
     assert moved["relative"] < 0.02, moved
     assert not any("ill-conditioned" in w for w in r.warnings)
+
+
+def test_a_two_pulse_motor_gives_the_window_after_the_second_burn(tmp_path):
+    # An air-started second pulse 5-7 s after ignition: the window is the coast after it, the
+    # longer of the two, and the drag there is the flight's.
+    text = default_vehicle_text()
+    text = re.sub(r"thrust_curve = \[.*\]", "thrust_curve = [[0.0, 0.0], [0.15, 1090.0], [0.5, 1000.0], [2.0, 900.0], "
+                  "[2.2, 0.0], [5.0, 0.0], [5.15, 900.0], [6.8, 800.0], [7.0, 0.0]]", text)
+    text = re.sub(r"\nstart = 4\.5 ", "\nstart = 7.0 ", text)
+    text = re.sub(r"program = \[\[4\.5, 61\.0\], \[10\.5", "program = [[7.0, 58.0], [10.5", text)
+    path = tmp_path / "pulses.parquet"
+    sim.run(path, vehicle_from_text(text), [], seed=5, rate_hz=20.0)
+    frame, meta = read_table(path, "telemetry")
+    ignition = float(frame["time"][0]) + 2.0  # after the pad's 2 s
+    assert abs(meta["burnout_time"] - (ignition + 7.0)) < 0.1  # the simulator's is the last motor's
+    # A log that does not state its burnout (as a logger's): the motors are found in a_x.
+    bare = tmp_path / "bare.parquet"
+    keep = {k: v for k, v in meta.items() if k not in ("schema", "created_by", "command", "settings", "inputs",
+                                                       "burnout_time", "liftoff_time")}
+    write_table(bare, {c: frame[c].to_numpy() for c in frame.columns}, "telemetry", "test", {}, [], keep)
+    for src in (path, bare):
+        r, _ = stage.identify(src)
+        window = r.metadata["window"]
+        assert ignition + 7.0 < window["start"] < ignition + 8.0, window
+        acc = accuracy_against_truth(frame, r.columns, r.metadata, default_vehicle().reference_length)
+        # Measured: cd median 0.46 % and 95th percentile 1.59 % (the simulator's file), 0.39 and 1.54 % (bare)
+        assert acc["cd_median"] < 0.01 and acc["cd_p95"] < 0.02, acc
+    assert "2 motors" in window["reason"] and "the longest of the 2 coasts" in window["reason"], window

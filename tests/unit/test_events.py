@@ -1,0 +1,51 @@
+"""Flight events from the axial accelerometer: later motors and the coasts between them."""
+
+import numpy as np
+
+from rocketid_cli.core import events
+from rocketid_cli.core.atmosphere import G0
+from rocketid_cli.stages.idchoice import detect_window
+from rocketid_cli.stages.idread import Flight
+
+
+def _two_stage(rate=100.0):
+    """A two-stage climb's specific force (m/s²) and altitude: a booster 0-2 s at 8 g, a 3 s
+    coast, a sustainer 5-8 s at 5 g, then a coast to apogee at 40 s and a parachute's shock."""
+    t = np.arange(-1.0, 60.0, 1.0 / rate)
+    a = np.where(t < 0, G0, -0.4 * G0)
+    a = np.where((t >= 0) & (t < 2.0), 8 * G0, a)
+    a = np.where((t >= 5.0) & (t < 8.0), 5 * G0, a)
+    a = np.where((t >= 40.2) & (t < 40.3), -6 * G0, a)
+    h = np.where(t < 0, 0.0, 3000.0 * np.sin(np.pi / 2 * np.clip(t, 0, 80) / 40.0))
+    return t, a, h
+
+
+def test_a_later_motor_is_found_with_its_ignition_and_burnout():
+    t, a, _ = _two_stage()
+    first = events.detect_burnout(t, a, events.detect_liftoff(t, a))
+    assert 1.9 < first < 2.2
+    burns = events.later_burns(t, a, first, until=37.0)
+    assert len(burns) == 1
+    (ignition, burnout), = burns
+    assert 4.9 < ignition <= 5.0 and 7.9 < burnout < 8.2
+    assert events.coasts(first, burns, 60.0) == [(first, ignition), (burnout, 60.0)]
+
+
+def test_a_single_motor_and_a_parachute_shock_are_no_later_burn():
+    t, a, _ = _two_stage()
+    a = np.where((t >= 5.0) & (t < 8.0), -0.4 * G0, a)
+    a = np.where((t >= 40.2) & (t < 40.3), 6 * G0, a)  # the ejection's shock, positive
+    first = events.detect_burnout(t, a, events.detect_liftoff(t, a))
+    assert events.later_burns(t, a, first, until=37.0) == []
+    assert events.later_burns(t, a, first) == []  # 0.1 s of shock is not a motor either
+
+
+def test_the_window_is_the_longest_coast_and_never_starts_in_a_burn():
+    t, a, h = _two_stage()
+    flight = Flight("two-stage.parquet", t, {"accel_x": a, "altitude": h}, {})
+    w = detect_window(flight)
+    assert 8.0 < w.start < 8.8 and w.end < 40.2, w
+    assert "2 motors" in w.reason and "the longest of the 2 coasts" in w.reason, w.reason
+    # Given a start in the booster's coast, the window ends at the sustainer's ignition.
+    early = detect_window(flight, start=2.5)
+    assert 4.9 < early.end <= 5.0 and "the next motor's ignition" in early.reason, early.reason

@@ -38,6 +38,7 @@ CANONICAL = {
     "alpha": "rad",
     "elevator": "rad",
     "mass": "kg",
+    "airbrake": "dimensionless",  # deployment, 0 to 1 ("percent" converts)
 }
 _ACCELERATIONS = {"accel_x", "accel_y"}
 _GRAVITY_WORDS = re.compile(r"(?<![A-Za-z_])(g|G|gs|g's|gee)(?![A-Za-z_0-9])")

@@ -27,6 +27,9 @@ MANOEUVRE_REACH = 2  # samples either side of a commanded move in which a peak i
 FAST_ELEVATOR = 0.10  # fraction of samples at which the elevator reverses: faster than the log resolves
 
 # --- the window -------------------------------------------------------------------------------
+AIRBRAKE_STEP = 0.05  # a move of the logged air-brake deployment beyond this fraction ends a steady stretch
+AIRBRAKE_SETTLE = 0.3  # s after a move before the stretch counts: the brakes' travel and the flow's settling
+AIRBRAKE_HOLD = 3.0  # s: the shortest steady stretch a drag is identified over (air brakes that never hold are refused)
 BURNOUT_MARGIN = 0.5  # s after burnout before the window starts: past the tail-off
 TRANSIENT_SEARCH = 5.0  # s after burnout in which a barometer transient is looked for
 TRANSIENT_DROP = 10.0  # m below the altitude at burnout that marks one: a climbing rocket cannot lose height

@@ -11,10 +11,10 @@ import numpy as np
 
 from ..core import events
 from ..core.atmosphere import isa
-from ..core.rules import (BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR,
-                          CORRELATION_Q, MIN_WINDOW, SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN,
-                          TRANSIENT_SEARCH)
-from ..errors import InputError, UsageError
+from ..core.rules import (AIRBRAKE_HOLD, AIRBRAKE_SETTLE, AIRBRAKE_STEP, BURNOUT_MARGIN, CHUTE_AFTER_START,
+                          CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR, CORRELATION_Q, MIN_WINDOW,
+                          SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
+from ..errors import InputError, UsageError, WorkFailed
 
 
 @dataclass(frozen=True)
@@ -132,9 +132,43 @@ def detect_window(flight, start=None, end=None) -> Window:
         reasons.append(f"end at {why}")
     else:
         reasons.append("end from --end")
+    if flight.has("airbrake"):
+        start, end, why = _steady_airbrakes(flight, start, end)
+        if why:
+            reasons.append(why)
     if end - start < MIN_WINDOW:
         raise UsageError(f"the window {start:.2f} to {end:.2f} s is shorter than {MIN_WINDOW:g} s; check --start and --end")
     return Window(float(start), float(end), "; ".join(reasons), burnout)
+
+
+def _steady_airbrakes(flight, start, end):
+    """Return (start, end, reason or None): the longest stretch of [start, end] over which the
+    logged air-brake deployment holds within AIRBRAKE_STEP of where the stretch began, less
+    AIRBRAKE_SETTLE after each move (the brakes' travel and the flow's settling). The model's
+    coefficients are one airframe's; each deployment is another airframe."""
+    t, brake = flight.time, flight.channels["airbrake"]
+    k = np.flatnonzero((t >= start) & (t <= end) & np.isfinite(brake))
+    if k.size < 2 or np.ptp(brake[k]) <= AIRBRAKE_STEP:
+        return start, end, None
+    first, level = [0], brake[k[0]]
+    for i in range(1, k.size):
+        if abs(brake[k[i]] - level) > AIRBRAKE_STEP:
+            first.append(i)
+            level = brake[k[i]]
+    first.append(k.size)
+    stretches = [(t[k[a]] + (AIRBRAKE_SETTLE if a else 0.0), t[k[b - 1]], brake[k[a]]) for a, b in zip(first[:-1], first[1:])]
+    a, b, level = max(stretches, key=lambda s: s[1] - s[0])
+    if b - a < AIRBRAKE_HOLD:
+        raise WorkFailed(f"the air brakes never hold one deployment for {AIRBRAKE_HOLD:g} s between {start:.2f} and {end:.2f} s "
+                         f"(they move {_times(len(stretches) - 1)}; the longest steady stretch is {max(b - a, 0):.2f} s from "
+                         f"{a:.2f} s): each deployment is another airframe, so there is no one drag to identify; pass "
+                         "--start and --end around a stretch to take it as one", file=flight.path, column="airbrake")
+    return float(a), float(b), (f"the air brakes move {_times(len(stretches) - 1)} in the coast: the longest steady stretch, "
+                                f"at {100 * level:.0f} % deployment, from {a:.2f} to {b:.2f} s")
+
+
+def _times(n: int) -> str:
+    return "once" if n == 1 else f"{n} times"
 
 
 def table_priors(vehicle, mach: float) -> dict:

@@ -39,10 +39,15 @@ def check(plan, result) -> None:
             # a coarse sensor's offset is a step or two of its resolution
             limit = max(limit, 2.0 * quantum(plan.Z[:, plan.channels.index(ch)]))
         if limit is not None and abs(b["value"]) > limit:
+            hint = ""
+            if ch == "accel_x" and plan.boost is not None and not plan.launch_given and "pitch" not in plan.channels:
+                hint = ("; the vehicle has no [launch] section, so the start's flight path comes from the boost's altitude "
+                        "alone, where the launch angle trades against the barometer's delay: give [launch] elevation_deg and "
+                        "rail_length")
             raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({b['source']}), beyond the {limit:g} {_UNITS[ch]} "
                              f"a sensor of its class shows: the channel's offset, unit or sign is wrong, or the model does not "
-                             f"fit this flight and the bias took up the difference; no output written (if the offset is real, "
-                             f"give it in the column map's offset)", file=plan.source)
+                             f"fit this flight and the bias took up the difference{hint}; no output written (if the offset is "
+                             f"real, give it in the column map's offset)", file=plan.source)
 
 
 def quantum(y) -> float:

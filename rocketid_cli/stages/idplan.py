@@ -120,6 +120,7 @@ class Plan:
     initial_speed_from: str
     warnings: tuple
     options: Options
+    launch_given: bool = False  # the vehicle has a [launch] section
 
     @property
     def R_diag(self):
@@ -227,7 +228,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         speed_from = "altitude fit"
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
-                elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options)
+                elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given)
 
 
 def _estimated_noise(channel, t, y) -> float:

@@ -34,6 +34,7 @@ RANGES = {
     "alpha": (-np.pi / 2, np.pi / 2),
     "elevator": (-np.pi / 4, np.pi / 4),
     "mass": (0.0, 10000.0),
+    "airbrake": (-0.05, 1.05),
 }
 # Sensors whose readings always move in flight; a constant mass, or a fin held at zero, is not a fault.
 NOISY = ("altitude", "accel_x", "accel_y", "velocity", "pitch_rate", "pitch", "alpha")

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -28,13 +29,20 @@ def _interrupt(cmd, cwd, moment):
     return proc.returncode, err, time.monotonic() - sent
 
 
-def _cases(tmp_path, name, make_cmd, horizon, outputs):
-    rng = random.Random(hash(name) % 1000)
+def _cases(tmp_path, name, make_cmd, outputs):
+    """Interrupt ``make_cmd(folder)`` at MOMENTS random moments within the time one whole run
+    takes here (measured first: the machine's speed and load set it, not a constant)."""
+    whole = tmp_path / f"{name}-whole"
+    whole.mkdir()
+    began = time.monotonic()
+    assert subprocess.run(make_cmd(whole), cwd=whole, capture_output=True).returncode == 0
+    horizon = 0.9 * (time.monotonic() - began)
+    rng = random.Random(zlib.crc32(name.encode()))  # (str hashes differ from process to process)
     dirs = []
     for i in range(MOMENTS):
         d = tmp_path / f"{name}-{i}"
         d.mkdir()
-        dirs.append((d, rng.uniform(0.3, horizon)))
+        dirs.append((d, rng.uniform(0.2, horizon)))
     before = {d: set(p.name for p in d.iterdir()) for d, _ in dirs}
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda dm: (dm, _interrupt(make_cmd(dm[0]), dm[0], dm[1])), dirs))
@@ -57,14 +65,14 @@ def _cases(tmp_path, name, make_cmd, horizon, outputs):
 
 def test_ctrl_c_during_run(tmp_path):
     cmd = lambda d: [SCRIPT, "run", str(SAMPLE / "flight.csv"), "--out-dir", str(d / "out")]  # noqa: E731
-    _cases(tmp_path, "run", cmd, 12.0, ["out"])
+    _cases(tmp_path, "run", cmd, ["out"])
 
 
 def test_ctrl_c_during_identify_smooth(tmp_path):
     tel = tmp_path / "f.parquet"
     assert subprocess.run([SCRIPT, "simulate", "--seed", "4", "--rate", "50", "-o", str(tel), "-q"]).returncode == 0
     cmd = lambda d: [SCRIPT, "identify", str(tel), "--smooth", "-o", str(d / "id.parquet")]  # noqa: E731
-    _cases(tmp_path, "identify", cmd, 4.0, ["id.parquet"])
+    _cases(tmp_path, "identify", cmd, ["id.parquet"])
 
 
 def test_a_ctrl_c_inside_numbas_cache_loader_is_still_the_ctrl_c():

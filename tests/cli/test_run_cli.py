@@ -62,3 +62,22 @@ def test_run_passes_identify_options_and_prints_the_estimates(tmp_path):
     from rocketid_cli.tables import read_metadata
     meta = read_metadata(tmp_path / "o" / "identification.parquet")
     assert meta["tuning"]["gate_sigma"] == 6.0 and meta["settings"]["model"] == "drag"
+
+
+def test_a_logged_air_brake_deployment_ends_the_window(tmp_path):
+    # The sample log with an air-brake column in percent, opened to 40 % at 35 s: the window
+    # ends where the brakes move, and says so.
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
+    lines = (sample / "flight.csv").read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if line.startswith('"Time (ms)"'))
+    out = lines[:head] + [lines[head] + ',"Brake (%)"']
+    out += [line + ("," + ("40" if float(line.split(",")[0]) >= 35000 else "0")) for line in lines[head + 1:]]
+    (tmp_path / "flight.csv").write_text("\n".join(out) + "\n")
+    (tmp_path / "map.toml").write_text((sample / "map.toml").read_text() + '\n[columns.airbrake]\nname = "Brake (%)"\nunit = "%"\n')
+    r = subprocess.run([SCRIPT, "run", str(tmp_path / "flight.csv"), "--map", str(tmp_path / "map.toml"), "--vehicle",
+                        str(sample / "vehicle.toml"), "--out-dir", str(tmp_path / "o")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    from rocketid_cli.tables import read_metadata
+    window = read_metadata(tmp_path / "o" / "identification.parquet")["window"]
+    assert "the air brakes move once in the coast" in window["reason"] and "at 0 % deployment" in window["reason"], window
+    assert 34.8 < window["end"] < 35.0, window

@@ -284,3 +284,34 @@ def test_lince_from_the_altitude_alone_is_refused_with_the_reason(altitude_only)
     done, _ = altitude_only("lince")
     assert done.returncode == 1, done.stderr
     assert "the altitude alone does not carry the drag there" in done.stderr and "Traceback" not in done.stderr
+
+
+# --- the Prometheus logs without the vehicle's optional [launch] section -----------------------
+
+@pytest.fixture(scope="module")
+def without_launch(tmp_path_factory):
+    d = tmp_path_factory.mktemp("no-launch")
+    text = (HERE / "prometheus_vehicle.toml").read_text()
+    (d / "vehicle.toml").write_text(text[:text.index("[launch]")].replace('"prometheus_aero.csv"', json.dumps(str(HERE / "prometheus_aero.csv"))))
+    out = {}
+    for name in ("telemega", "telemetrum"):
+        cmd = [sys.executable, "-m", "rocketid_cli", "run", str(LOGS / CASES[name][0]), "--vehicle", str(d / "vehicle.toml"),
+               "--out-dir", str(d / name), "-q"]
+        out[name] = (subprocess.run(cmd, capture_output=True, text=True), d / name)
+    return out
+
+
+def test_without_the_launch_section_the_prometheus_logs_are_refused_and_told_to_give_it(without_launch):
+    # Measured: the axial bias comes out +1.19 (TeleMega) and +1.33 m/s² (TeleMetrum) without
+    # the rail's elevation, past what the sensor class allows; the tool refuses, and says which
+    # vehicle facts would let the boost fit separate the launch angle from the barometer's delay.
+    for name, (done, _) in without_launch.items():
+        assert done.returncode == 1, (name, done.stderr)
+        assert "accel_x bias came out" in done.stderr and "give [launch] elevation_deg and rail_length" in done.stderr, done.stderr
+
+
+@pytest.mark.xfail(strict=True, reason="measured: both logs are refused without [launch] (exit 1, axial bias +1.19 and +1.33 "
+                                       "m/s²), so there are no drag coefficients to compare")
+def test_without_the_launch_section_the_prometheus_logs_agree(without_launch):
+    cds = [loaded_drag(out, n)[0] for n, (done, out) in without_launch.items() if done.returncode == 0]
+    assert len(cds) == 2 and abs(cds[0] / cds[1] - 1) <= 0.10, cds

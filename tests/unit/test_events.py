@@ -1,6 +1,7 @@
 """Flight events from the axial accelerometer: later motors and the coasts between them."""
 
 import numpy as np
+import pytest
 
 from rocketid_cli.core import events
 from rocketid_cli.core.atmosphere import G0
@@ -49,3 +50,26 @@ def test_the_window_is_the_longest_coast_and_never_starts_in_a_burn():
     # Given a start in the booster's coast, the window ends at the sustainer's ignition.
     early = detect_window(flight, start=2.5)
     assert 4.9 < early.end <= 5.0 and "the next motor's ignition" in early.reason, early.reason
+
+
+def test_the_window_is_the_longest_stretch_of_steady_air_brakes():
+    # One motor; the air brakes open to 60 % at 12 s and close at 30 s: the window is the
+    # steady stretch at 60 %, past the brakes' travel.
+    t, a, h = _two_stage()
+    a = np.where((t >= 5.0) & (t < 8.0), -0.4 * G0, a)
+    brake = np.where((t >= 12.0) & (t < 30.0), 0.6, 0.0)
+    flight = Flight("brakes.parquet", t, {"accel_x": a, "altitude": h, "airbrake": brake}, {})
+    w = detect_window(flight)
+    assert abs(w.start - 12.3) < 0.02 and abs(w.end - 29.99) < 0.02, w
+    assert "the air brakes move 2 times" in w.reason and "at 60 % deployment" in w.reason, w.reason
+
+
+def test_air_brakes_that_never_hold_are_refused_with_the_reason():
+    from rocketid_cli.errors import WorkFailed
+
+    t, a, h = _two_stage()
+    a = np.where((t >= 5.0) & (t < 8.0), -0.4 * G0, a)
+    brake = np.clip((t - 2.0) / 60.0, 0.0, 1.0)  # opening steadily from burnout through the coast
+    flight = Flight("brakes.parquet", t, {"accel_x": a, "altitude": h, "airbrake": brake}, {})
+    with pytest.raises(WorkFailed, match="the air brakes never hold one deployment"):
+        detect_window(flight)

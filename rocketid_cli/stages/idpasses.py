@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import filter as ukf_filter, idmodels, smoother
-from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT, NOISE_CEILING
+from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT, NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN
 from ..errors import WorkFailed
 from .idplan import FIRST_PASS, REMOVED, Bias
 
@@ -70,8 +70,18 @@ def run(plan, candidate, progress=None) -> Outcome:
     biases = dict(plan.biases)
     y_pass = "accel_y" in layout.biases and biases["accel_y"].treatment == FIRST_PASS
     delays = layout.delays
+    # Where the delay is the first pass's only question, it runs over the window's first
+    # PROBE_SPAN s, where the climb is fastest and the lag shows most; the filter then runs the
+    # whole window again with or without the delay state.
+    probe_only = bool(delays) and not y_pass and plan.t[-1] - plan.t[0] > PROBE_SPAN + PROBE_MARGIN
     kept = smooth and not (y_pass or delays)  # the smoother's covariances, kept only by a pass that is final
-    result = _filter(plan, layout, x0, sig0, q, Z, kept, progress)
+    if probe_only:
+        span = int(np.searchsorted(plan.t, plan.t[0] + PROBE_SPAN, side="right"))
+        result = _filter(replace(plan, t=plan.t[:span], Z=plan.Z[:span], elevator=plan.elevator[:span],
+                                 mass=plan.mass[:span], moved=None if plan.moved is None else plan.moved[:span]),
+                         layout, x0, sig0, q, Z[:span], False, progress)
+    else:
+        result = _filter(plan, layout, x0, sig0, q, Z, kept, progress)
     probed = {}
     if delays:
         j = layout.index("delay_altitude")
@@ -79,10 +89,11 @@ def run(plan, candidate, progress=None) -> Outcome:
         lead = tau < -DELAY_SIGNIFICANT * sd and (plan.altitude_shift or 0.0) + tau < 0  # after a boost shift the rest may be either sign
         if abs(tau) <= DELAY_SIGNIFICANT * sd or lead:
             why = "a lead, not a lag," if lead else f"within {DELAY_SIGNIFICANT:g} sigma of zero,"
-            probed["altitude"] = {"value": tau, "std": sd, "source": f"estimated in a first filter pass; {why} so not carried"}
+            over = f"over the window's first {PROBE_SPAN:g} s" if probe_only else "over the window"
+            probed["altitude"] = {"value": tau, "std": sd, "source": f"estimated in a first filter pass {over}; {why} so not carried"}
             delays = ()
     drop = [layout.index(n) for n in layout.extras if (n == "bias_accel_y" and y_pass) or (n.startswith("delay_") and not delays)]
-    if drop or smooth and not kept:  # (with nothing to drop, only to keep the covariances for --smooth)
+    if drop or probe_only or smooth and not kept:  # (with nothing to drop: the probe's was not the whole window, or for --smooth)
         states = layout.biases
         if y_pass:
             j = layout.index("bias_accel_y")

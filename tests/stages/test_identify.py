@@ -567,3 +567,17 @@ def test_a_two_pulse_motor_gives_the_window_after_the_second_burn(tmp_path):
         # Measured: cd median 0.46 % and 95th percentile 1.59 % (the simulator's file), 0.39 and 1.54 % (bare)
         assert acc["cd_median"] < 0.01 and acc["cd_p95"] < 0.02, acc
     assert "2 motors" in window["reason"] and "the longest of the 2 coasts" in window["reason"], window
+
+
+def test_the_delay_probe_over_the_windows_start_decides_as_the_whole_window_did(flight, monkeypatch):
+    # The probe only decides whether the delay state is carried; over the first 10 s it
+    # decides as a probe over the whole window did, and the tables are the same.
+    from rocketid_cli.stages import idpasses
+
+    short, _ = stage.identify(flight)
+    assert "over the window's first 10 s" in short.metadata["delays"]["altitude"]["source"], short.metadata["delays"]
+    monkeypatch.setattr(idpasses, "PROBE_SPAN", float("inf"))
+    whole, _ = stage.identify(flight)
+    assert "over the window;" in whole.metadata["delays"]["altitude"]["source"]
+    for c in whole.columns:
+        assert np.array_equal(np.asarray(short.columns[c]), np.asarray(whole.columns[c]), equal_nan=True), c

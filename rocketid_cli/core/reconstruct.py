@@ -19,6 +19,8 @@ takes substeps of at most ``max_step`` seconds.
 
 from __future__ import annotations
 
+from bisect import bisect_right
+
 import numpy as np
 
 from . import eom
@@ -26,8 +28,27 @@ from .atmosphere import isa_point
 from .rk4 import rk4_step
 
 
-def _interp(t, ts, ys):
-    return None if ys is None else np.interp(t, ts, ys)
+class Lerp:
+    """``np.interp(x, xp, fp)`` at one point at a time, to the bit, on Python floats: an
+    integrator's inner loop calls it tens of thousands of times, where numpy's call costs
+    more than the arithmetic. Held at the ends, as np.interp is."""
+
+    __slots__ = ("xp", "fp", "last")
+
+    def __init__(self, xp, fp):
+        self.xp, self.fp = [float(v) for v in xp], [float(v) for v in fp]
+        self.last = len(self.xp) - 1
+
+    def __call__(self, x):
+        xp, fp = self.xp, self.fp
+        j = bisect_right(xp, x) - 1  # xp[j] <= x < xp[j + 1], as numpy's search
+        if j < 0:
+            return fp[0]
+        if j >= self.last:
+            return fp[-1]
+        if xp[j] == x:
+            return fp[j]
+        return (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]) * (x - xp[j]) + fp[j]
 
 
 def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, max_step=0.01):
@@ -37,17 +58,19 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
     (x = [h, V, phi, alpha, omega]). ``mass`` and ``elevator`` are (K,) arrays.
     """
     S, L, I, site = airframe.reference_area, airframe.reference_length, airframe.inertia, airframe.site_altitude
-    de_of = lambda tt: 0.0 if elevator is None else float(np.interp(tt, t, elevator))  # noqa: E731
+    mass_of = Lerp(t, mass)
+    de_of = (lambda tt: 0.0) if elevator is None else Lerp(t, elevator)
+    pitch_of = None if pitch is None else Lerp(t, pitch)
 
     def f(tt, x):
         h, v = x[0], max(x[1], eom.MIN_SPEED)
         _, _, rho, sound = isa_point(h + site)
         q = 0.5 * rho * v * v
-        m = float(np.interp(tt, t, mass))
+        m = mass_of(tt)
         de = de_of(tt)
         if mode == "attitude":
             gamma = x[2]
-            alpha = 0.0 if pitch is None else float(np.interp(tt, t, pitch)) - gamma
+            alpha = 0.0 if pitch_of is None else pitch_of(tt) - gamma
             cl, cd, _ = coeffs(tt, v / sound, alpha, de, 0.0, v)
             return np.array(eom.point_mass(h, v, gamma, q * S * cl, q * S * cd, m, site))
         cl, cd, cm = coeffs(tt, v / sound, x[3], de, x[4], v)

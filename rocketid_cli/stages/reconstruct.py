@@ -15,7 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import aero, idmodels
-from ..core.reconstruct import integrate, peak
+from ..core.eom import MIN_SPEED
+from ..core.reconstruct import Lerp, integrate, peak
 from ..errors import InputError, UsageError
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
 from .common import fill_gaps, present, resolve_vehicle
@@ -42,14 +43,21 @@ def _table_coeffs(vehicle):
 
 def _identified_coeffs(model, names, t_id, history, final, running, vehicle):
     """Coefficients of the identified model; ``history`` is (K, n_params) over ``t_id``."""
-    layout = idmodels.Layout(model, tuple(names), ())
-    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    # idmodels.coefficients on one state row, with where each of eq. 4's terms sits among the
+    # parameters found once (the integrator calls this tens of thousands of times)
+    slots = [-1] * 7
+    for j, name in enumerate(names):
+        slots[idmodels.COEFFICIENT_SLOT[name]] = j
+    running_of = [Lerp(t_id, history[:, j]) for j in range(len(names))] if running else None
 
     def coeffs(t, mach, alpha, de, omega, v):
-        p = np.array([np.interp(t, t_id, history[:, j]) for j in range(len(names))]) if running else final
-        X = np.concatenate([[0.0, v, 0.0, alpha, omega] if model != "drag" else [0.0, v, 0.0], p])[None, :]
-        cl, cd, cm = idmodels.coefficients(layout, X, de, airframe)
-        return float(np.atleast_1d(cl)[0]), float(np.atleast_1d(cd)[0]), float(np.atleast_1d(cm)[0])
+        p = np.array([f(t) for f in running_of]) if running else final
+        if model == "drag":
+            return 0.0, float(p[0]), 0.0
+        terms = [p[i:i + 1] if i >= 0 else 0.0 for i in slots]
+        cl, cd, cm = aero.coefficients(*terms, np.array([alpha]), de, np.array([omega]),
+                                       np.maximum(np.array([v]), MIN_SPEED), vehicle.reference_length)
+        return float(cl[0]), float(cd[0]), float(cm[0])
 
     return coeffs
 

@@ -1,4 +1,4 @@
-"""The campaign summary's figures and its HTML (inline SVG) and Markdown (PNG) files, drawn
+"""The campaign summary's figures, and its HTML (figures inline as PNG) and Markdown (PNG files), drawn
 from the numbers the campaign stage computed (``stages.campaign_summary``)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from pathlib import Path
 from .. import __version__
 from ..tables import atomic_write
 from .figures import STYLE, plt
-from .render import _env, _svg, write_markdown_files
+from .render import _env, _inline, rendered, write_markdown_files
 
 DOTS = "#1f77b4"
 LINES = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd")
@@ -58,20 +58,19 @@ def figures(figure_data):
 
 def write_summary(summary, figure_data, out_dir, generated_at=None):
     """Write ``summary.html`` (self-contained) and ``summary.md`` (with ``summary_files/``) in ``out_dir``."""
-    from markupsafe import Markup
-
     ctx = {"s": summary, "version": __version__,
            "generated_at": generated_at or datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M:%S UTC")}
     out_dir = Path(out_dir)
     figs = figures(figure_data)
     try:
-        html = _env().get_template("campaign.html.j2").render(
-            figures=[{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figs], **ctx)
-        html_path = out_dir / "summary.html"
-        atomic_write(html_path, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
-        md_path = out_dir / "summary.md"
-        write_markdown_files(md_path, figs, lambda items: _env(markdown=True).get_template("campaign.md.j2").render(figures=items, **ctx))
+        pngs = rendered(figs)
     finally:
         for _, _, fig in figs:
             plt.close(fig)
+    html = _env().get_template("campaign.html.j2").render(
+        figures=[{"key": k, "title": t, "src": _inline(png)} for k, t, png in pngs], **ctx)
+    html_path = out_dir / "summary.html"
+    atomic_write(html_path, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
+    md_path = out_dir / "summary.md"
+    write_markdown_files(md_path, pngs, lambda items: _env(markdown=True).get_template("campaign.md.j2").render(figures=items, **ctx))
     return html_path, md_path

@@ -1,7 +1,8 @@
-"""Write the report as one self-contained HTML file (inline SVG and CSS) or as Markdown with PNG files."""
+"""Write the report as one self-contained HTML file (inline PNG figures and CSS) or as Markdown with PNG files."""
 
 from __future__ import annotations
 
+import base64
 import io
 import math
 import re
@@ -69,46 +70,56 @@ def _context(summary, generated_at):
     }
 
 
-def _svg(fig) -> str:
-    buf = io.StringIO()
-    fig.savefig(buf, format="svg", metadata={"Date": None})
-    text = buf.getvalue()
-    text = text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE: inline in HTML
-    return re.sub(r"<metadata>.*?</metadata>\s*", "", text, flags=re.S)  # and the RDF block, with its namespace URIs
+FIGURE_DPI = 120  # both formats' figures: sharp at a page's width (the sample's HTML is 1.2 MB, 3.0 MB as inline SVG)
+
+
+def rendered(figs) -> list:
+    """Return [(key, title, PNG bytes)] for the drawn figures ``figs`` ([(key, title, Figure)]):
+    each is rendered once, for the HTML (inline, base64) and the Markdown (files) alike.
+    Without its software and date metadata, a PNG is the same bytes for the same figure."""
+    out = []
+    for key, title, fig in figs:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=FIGURE_DPI, metadata={"Software": None})
+        out.append((key, title, buf.getvalue()))
+    return out
+
+
+def _inline(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
 
 
 def write_all(summary, outputs, generated_at=None):
     """Write each of ``outputs``: a .md as Markdown (:func:`write_markdown`), else HTML
-    (:func:`write_html`); the figures are drawn once for all of them."""
+    (:func:`write_html`); the figures are drawn and rendered once for all of them."""
     figs = figures.make_all(summary.series)
     try:
-        with figures.style():  # saving reads the style too (its SVG ids are salted by it, so the output is repeatable)
-            for output in outputs:
-                (write_markdown if Path(output).suffix.lower() == ".md" else write_html)(summary, output, generated_at, figs)
+        with figures.style():  # saving reads the style too
+            pngs = rendered(figs)
     finally:
         figures.close_all(figs)
+    for output in outputs:
+        (write_markdown if Path(output).suffix.lower() == ".md" else write_html)(summary, output, generated_at, pngs)
 
 
-def write_html(summary, output, generated_at, figs):
-    """Write one self-contained HTML file: figures as inline SVG, CSS inline, nothing external.
-    ``figs``: the figures, drawn (figures.make_all)."""
-    from markupsafe import Markup
-
-    items = [{"key": k, "title": t, "svg": Markup(_svg(f))} for k, t, f in figs]
+def write_html(summary, output, generated_at, pngs):
+    """Write one self-contained HTML file: figures inline as PNG data, CSS inline, nothing
+    external. ``pngs``: the figures, rendered (:func:`rendered`)."""
+    items = [{"key": k, "title": t, "src": _inline(png)} for k, t, png in pngs]
     html = _env().get_template("report.html.j2").render(figures=items, **_context(summary, generated_at))
     atomic_write(output, lambda tmp: Path(tmp).write_text(html, encoding="utf-8"))
 
 
-def write_markdown(summary, output, generated_at, figs):
-    """Write Markdown with its figures (drawn, figures.make_all) as PNG files in ``<name>_files/`` beside it."""
+def write_markdown(summary, output, generated_at, pngs):
+    """Write Markdown with its figures (rendered, :func:`rendered`) as PNG files in ``<name>_files/`` beside it."""
     ctx = _context(summary, generated_at)
-    write_markdown_files(output, figs,
+    write_markdown_files(output, pngs,
                          lambda items: _env(markdown=True).get_template("report.md.j2").render(figures=items, **ctx))
 
 
-def write_markdown_files(output, figs, render):
-    """Write the Markdown ``render(items)`` returns to ``output``, with the figures ``figs``
-    ([(key, title, figure)]) as PNG files in ``<name>_files/`` beside it; ``items`` gives each
+def write_markdown_files(output, pngs, render):
+    """Write the Markdown ``render(items)`` returns to ``output``, with the figures ``pngs``
+    ([(key, title, PNG bytes)], :func:`rendered`) as files in ``<name>_files/`` beside it; ``items`` gives each
     figure's key, title and path relative to ``output``. The folder is staged and renamed into
     place, and the Markdown written atomically after it: a failure leaves neither half-written."""
     output = Path(output)
@@ -119,9 +130,9 @@ def write_markdown_files(output, figs, render):
     staging.chmod(0o755)
     try:
         items = []
-        for i, (key, title, fig) in enumerate(figs, start=1):
+        for i, (key, title, png) in enumerate(pngs, start=1):
             name = f"figure{i:02d}-{key}.png"
-            fig.savefig(staging / name, format="png", dpi=110, metadata={"Software": None})
+            (staging / name).write_bytes(png)
             items.append({"key": key, "title": title, "path": f"{folder_name}/{name}"})
         md = re.sub(r"\n{3,}", "\n\n", render(items))
         if final.exists():

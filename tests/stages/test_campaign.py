@@ -65,7 +65,7 @@ def test_a_twenty_run_campaign_completes_on_a_local_cluster(twenty):
     # one dataset, readable by pyarrow's dataset reader (DuckDB and Dask read the same folder)
     assert ds.dataset(out / "results", format="parquet").count_rows() == 20
     html = (out / "summary.html").read_text()
-    assert "Against rate" in html and 'id="fig-rate-claim"' in html and "<svg" in html and "http" not in html.split("<svg")[0]
+    assert "Against rate" in html and 'id="fig-rate-claim"' in html and '<img src="data:image/png;base64,' in html and "://" not in html
     md = (out / "summary.md").read_text()
     assert "## Against rate" in md
     assert "Lift parameters' error" in md and "&#39;" not in md  # Markdown is not HTML-escaped

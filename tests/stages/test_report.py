@@ -39,7 +39,8 @@ def test_html_is_self_contained_with_the_figures(chain, tmp_path):
     text = out.read_text()
     p = _Collector()
     p.feed(text)
-    assert p.tags.count("svg") >= 6, f"expected at least six inline figures, got {p.tags.count('svg')}"
+    figures = text.count('<img src="data:image/png;base64,')
+    assert figures >= 6, f"expected at least six inline figures, got {figures}"
     assert p.refs == [], f"external references: {p.refs}"
     assert not re.search(r"https?://(?!www\.w3\.org/)", text), "a network address in the page"
     assert "link" not in p.tags and "script" not in p.tags
@@ -166,4 +167,8 @@ def test_a_filter_estimate_is_not_shown_as_telemetry(chain, tmp_path):
     text = out.read_text()
     assert "The log has no alpha or velocity channel" in text
     assert json.loads((tmp_path / "m.json").read_text())["reconstruction"]["estimated"] == ["alpha", "velocity"]
-    assert text.count("filter estimate (not logged)") == 2  # the legends of the speed and alpha panels
+    from rocketid_cli.report import figures
+    figs = figures.make_all(report.summarise(tel, ident, recon).series)
+    labels = [t.get_text() for _, _, f in figs for ax in f.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+    figures.close_all(figs)
+    assert labels.count("filter estimate (not logged)") == 2  # the legends of the speed and alpha panels

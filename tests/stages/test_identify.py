@@ -424,16 +424,24 @@ def test_smoothing_works_when_the_first_pass_keeps_its_delay_state(tmp_path):
     assert "smoothed_delay_altitude" in r.columns and np.isfinite(r.columns["smoothed_cd"]).all()
 
 
-def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(flight, tmp_path):
-    # The altitude logged with 10 m of extra noise, but the tuning file says 1 m: the adapted
-    # noise (variational Bayes) rises to about the real level, and the estimates hold.
+def _noisy_altitude(flight, tmp_path, filter_lines=""):
+    """Identify the flight with 10 m of extra altitude noise and a tuning file that says 1 m
+    (plus ``filter_lines`` in its [filter]); assert the adapted noise rose to about the real
+    level; return (the noisy telemetry, the result)."""
     tuning = tmp_path / "t.toml"
-    tuning.write_text("[noise]\naltitude = 1.0\n")
+    tuning.write_text("[noise]\naltitude = 1.0\n" + (f"[filter]\n{filter_lines}" if filter_lines else ""))
     rng = np.random.default_rng(5)
     src = _drop(flight, tmp_path / "noisy.parquet", [], lambda f: f.__setitem__("altitude", f["altitude"] + rng.normal(0, 10.0, len(f))))
     r, _ = stage.identify(src, tuning_path=tuning)
     adapted = r.metadata["adapted_noise"]["altitude"]
     assert adapted["given_sigma"] == 1.0 and 6.0 < adapted["final_sigma"] < 15.0, adapted
+    return src, r
+
+
+def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(flight, tmp_path):
+    # The altitude logged with 10 m of extra noise, but the tuning file says 1 m: the adapted
+    # noise (variational Bayes) rises to about the real level, and the estimates hold.
+    src, r = _noisy_altitude(flight, tmp_path)
     fixed = tmp_path / "fixed.toml"
     fixed.write_text("[noise]\naltitude = 1.0\n[filter]\nadapt_time = 0\n")
     held, _ = stage.identify(src, tuning_path=fixed)
@@ -451,14 +459,8 @@ def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(
 def test_covariance_matching_also_finds_a_channel_noisier_than_its_given_sigma(flight, tmp_path):
     # The same 10 m of extra altitude noise with [filter] adapt_method = "matching" (Mehra's
     # covariance matching, kept for comparison): its noise also rises to about the real level.
-    tuning = tmp_path / "t.toml"
-    tuning.write_text('[noise]\naltitude = 1.0\n[filter]\nadapt_method = "matching"\n')
-    rng = np.random.default_rng(5)
-    src = _drop(flight, tmp_path / "noisy.parquet", [], lambda f: f.__setitem__("altitude", f["altitude"] + rng.normal(0, 10.0, len(f))))
-    r, _ = stage.identify(src, tuning_path=tuning)
-    adapted = r.metadata["adapted_noise"]["altitude"]
+    _, r = _noisy_altitude(flight, tmp_path, 'adapt_method = "matching"\n')
     assert r.metadata["adapt_method"] == "matching"
-    assert adapted["given_sigma"] == 1.0 and 6.0 < adapted["final_sigma"] < 15.0, adapted
 
 
 def test_an_unknown_adapt_method_is_refused(tmp_path):

@@ -208,15 +208,15 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     K, m = Z.shape
     n = layout.n
     w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
+    if settings.adapt_method not in ADAPT_METHODS:
+        raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
     cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
                      float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
                      float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
                      float(settings.drop_time), settings.adapt_method == "matching", float(settings.transonic_low),
                      float(settings.transonic_high), float(settings.transonic_sigma) ** 2)
-    if settings.adapt_method not in ADAPT_METHODS:
-        raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
     t = np.ascontiguousarray(t, dtype=float)
-    f64 = lambda a: np.ascontiguousarray(a, dtype=float)
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
     readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
                         np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
     ceiling = np.full(m, np.inf) if R_ceiling is None else f64(R_ceiling)

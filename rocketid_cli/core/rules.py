@@ -121,6 +121,7 @@ BOOST_LAG_MIN = 0.02  # s: a boost-fitted barometer delay under this is left to 
 BOOST_LAG_FIT = 0.5  # ... and one is used only where it halves the boost fit's RMS residual
 DELAY_PRIOR = 0.3  # s, one sigma of the altitude channel's delay before the flight says
 DELAY_WALK = 1e-4  # s per sqrt(s): the delay is the sensor's, and steady
+STRETCH_JOIN = 0.5  # s: runs of transonic steps closer than this are reported as one stretch
 PROBE_SPAN = 10.0  # s of the window's start the altitude-delay probe runs over (where it is its first pass's only question)
 PROBE_MARGIN = 5.0  # s: a window no longer than PROBE_SPAN plus this is probed whole
 DELAY_SIGNIFICANT = 3.0  # a first pass's delay is carried only if it is a lag of more than this many sigmas

@@ -64,10 +64,12 @@ def detect_window(flight, start=None, end=None) -> Window:
     whichever comes first; without an accelerometer over the coast, the barometric apogee);
     ``start`` and ``end`` (s) override. Without an accelerometer, burnout is the climb rate's
     peak. A flight with later motors (stages, an air-start) has several coasts; the window is
-    the longest."""
+    the longest. A logged air-brake deployment splits it (:func:`_steady_airbrakes`) unless
+    both ``start`` and ``end`` are given."""
     t, h = flight.time, flight.channels["altitude"]
     ax = flight.channels.get("accel_x", np.full(t.size, np.nan))
     reasons = []
+    chosen = start is not None and end is not None  # the user's window, taken as given
     apogee_t = events.detect_apogee(t, h)[0]
     burnout = flight.meta.get("burnout_time")
     if burnout is None:
@@ -132,7 +134,7 @@ def detect_window(flight, start=None, end=None) -> Window:
         reasons.append(f"end at {why}")
     else:
         reasons.append("end from --end")
-    if flight.has("airbrake"):
+    if flight.has("airbrake") and not chosen:
         start, end, why = _steady_airbrakes(flight, start, end)
         if why:
             reasons.append(why)

@@ -14,7 +14,7 @@ from ..core import idmodels
 from ..core.atmosphere import isa
 from ..core.stats import chi2_quantile
 from ..core.rules import (CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, FINAL_DRIFT, GUARD_Q_FRACTION, HIGH_CORRELATION,
-                          LUMPED_FIT, NOISE_CEILING, POORLY_IDENTIFIED)
+                          LUMPED_FIT, NOISE_CEILING, POORLY_IDENTIFIED, STRETCH_JOIN)
 from .idpasses import fast_elevator_text
 from .idplan import REMOVED
 from .idread import UNITS
@@ -28,12 +28,9 @@ class IdentifyResult:
     settings: dict  # the command's settings, for the file's metadata
 
 
-STRETCH_JOIN = 0.5  # s: runs of transonic steps closer than this are one stretch
-
-
 def transonic_stretches(t, flags) -> list:
     """Return the (start s, end s) of each run of steps at which ``flags`` (K,) is set (the
-    altitude left out as transonic), runs under STRETCH_JOIN apart joined; [] for None."""
+    altitude weighed down as transonic), runs under STRETCH_JOIN apart joined; [] for None."""
     if flags is None or not np.any(flags):
         return []
     f = np.concatenate([[False], np.asarray(flags, dtype=bool), [False]])
@@ -66,9 +63,10 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     transonic = transonic_stretches(t, result.transonic) if "altitude" in plan.channels else []
     if transonic:
         spans = ", ".join(f"{a:.2f} to {b:.2f} s" for a, b in transonic)
-        warnings.append(f"the altitude was weighed down (its noise raised by {fs.transonic_sigma:g} m) from {spans}, where "
-                        f"the Mach number was {fs.transonic_low:g} to {fs.transonic_high:g}: shocks over a barometer's static "
-                        "port make it read wrong there")
+        how = (f"weighed down (its noise raised by {fs.transonic_sigma:g} m)" if np.isfinite(fs.transonic_sigma)
+               else "left out")
+        warnings.append(f"the altitude was {how} from {spans}, where the Mach number was {fs.transonic_low:g} to "
+                        f"{fs.transonic_high:g}: shocks over a barometer's static port make it read wrong there")
     if result.repairs:
         warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
     columns_ = columns(layout, result, t, plan.elevator, plan.mass, plan.airframe, plan.channels)

@@ -73,3 +73,12 @@ def test_air_brakes_that_never_hold_are_refused_with_the_reason():
     flight = Flight("brakes.parquet", t, {"accel_x": a, "altitude": h, "airbrake": brake}, {})
     with pytest.raises(WorkFailed, match="the air brakes never hold one deployment"):
         detect_window(flight)
+
+
+def test_a_window_the_user_gives_is_not_split_by_the_air_brakes():
+    t, a, h = _two_stage()
+    a = np.where((t >= 5.0) & (t < 8.0), -0.4 * G0, a)
+    brake = np.where((t >= 12.0) & (t < 30.0), 0.6, 0.0)
+    flight = Flight("brakes.parquet", t, {"accel_x": a, "altitude": h, "airbrake": brake}, {})
+    w = detect_window(flight, start=3.0, end=20.0)
+    assert (w.start, w.end) == (3.0, 20.0) and "air brakes" not in w.reason, w

@@ -35,6 +35,7 @@ TRANSIENT_SEARCH = 5.0  # s after burnout in which a barometer transient is look
 TRANSIENT_DROP = 10.0  # m below the altitude at burnout that marks one: a climbing rocket cannot lose height
 TRANSIENT_MARGIN = 0.5  # s after the transient's last low reading before the window starts
 CHUTE_LOAD = 3.0 * G0  # m/s²: an ejection shock; a coasting rocket's axial load stays far under it
+APOGEE_OVERRUN = 1.0  # s past the barometric apogee an automatic window may run before a failure there ends it at the apogee
 CHUTE_BEFORE_APOGEE = 3.0  # s before the barometric apogee from which such a shock counts as the ejection
 CHUTE_AFTER_START = 1.0  # s after the window's start before a shock or a slow speed can end it
 CHUTE_MARGIN = 0.5  # s before the shock the window ends

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from ..core.rules import ILL_CONDITIONED
-from ..errors import RocketidError, UsageError
+from ..core import events
+from ..core.rules import APOGEE_OVERRUN, ILL_CONDITIONED, MIN_WINDOW
+from ..errors import RocketidError, UsageError, WorkFailed
 from ..tables import input_record, refuse_overwrite, write_table
-from . import idguards, idpasses, idplan, idread, idresult
+from . import idchoice, idguards, idpasses, idplan, idread, idresult
 from .common import resolve_vehicle
 from .idresult import IdentifyResult
 from .idtuning import load_tuning
@@ -31,19 +32,64 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, flight.meta, telemetry_path)
     tuning = load_tuning(tuning_path)
     options = idplan.Options(model, start, end, estimate_bias, smooth)
+    settings = {**options._asdict(), "vehicle": None if vehicle_path is None else str(vehicle_path),
+                "tuning": None if tuning_path is None else str(tuning_path)}
+    try:
+        plan, result = _attempt(flight, vehicle, tuning, options, settings, progress)
+    except WorkFailed as failed:
+        # A parachute whose shock falls between a slow log's samples leaves the window running
+        # on into the descent, which no coast model describes: end it at the barometric apogee.
+        apogee = _apogee_end(flight, options)
+        if apogee is None or not _past(failed, apogee):
+            raise
+        options = options._replace(end=apogee)
+        try:
+            plan, result = _attempt(flight, vehicle, tuning, options, settings, progress)
+        except WorkFailed:
+            raise failed from None
+        window = result.metadata["window"]
+        window["reason"] = window["reason"].replace("end from --end", f"end at the barometric apogee at {apogee:.2f} s")
+        result.warnings.append(f"the window to the log's own end of the coast could not be identified ({failed.detail}); it "
+                               f"ends at the barometric apogee at {apogee:.2f} s instead: past it a parachute likely deployed "
+                               "with a shock the log's rate does not resolve (give --end to choose the end)")
+    if vehicle.launch_given and options.start is None and "pitch" not in plan.channels:
+        # (with a pitch channel the attitude is logged, and [launch] only seeds the pad's)
+        _launch_sensitivity(flight, vehicle, tuning, options, result)
+    return result, vehicle_inputs
+
+
+def _attempt(flight, vehicle, tuning, options, settings, progress):
+    """Plan, run the passes, build the result and apply the guards; return (plan, result)."""
     plan = idplan.plan(flight, vehicle, tuning, options)
     if plan.choice.compare:
         outcome, comparison = idpasses.compare(plan, progress)
     else:
         outcome, comparison = idpasses.run(plan, plan.candidates[0], progress), None
-    settings = {**options._asdict(), "vehicle": None if vehicle_path is None else str(vehicle_path),
-                "tuning": None if tuning_path is None else str(tuning_path)}
     result = idresult.build(plan, outcome, comparison, vehicle.to_metadata(), settings)
     idguards.check(plan, result)
-    if vehicle.launch_given and options.start is None and "pitch" not in plan.channels:
-        # (with a pitch channel the attitude is logged, and [launch] only seeds the pad's)
-        _launch_sensitivity(flight, vehicle, tuning, options, result)
-    return result, vehicle_inputs
+    return plan, result
+
+
+def _apogee_end(flight, options):
+    """The barometric apogee (s), where the automatic window runs more than APOGEE_OVERRUN past
+    it and ends there at least MIN_WINDOW after its start; else None."""
+    if options.end is not None:
+        return None
+    try:
+        window = idchoice.detect_window(flight, options.start, None)
+    except RocketidError:
+        return None
+    apogee = events.detect_apogee(flight.time, flight.channels["altitude"])[0]
+    if apogee is None or window.end <= apogee + APOGEE_OVERRUN or apogee - window.start < MIN_WINDOW:
+        return None
+    return float(apogee)
+
+
+def _past(failed, apogee) -> bool:
+    """Whether ``failed`` may come from the window's stretch past the apogee: a divergence
+    after it, or a guard on the whole window's estimates (no time)."""
+    when = getattr(failed, "at", None)
+    return when is None or when > apogee
 
 
 def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:

@@ -150,8 +150,10 @@ def _filter(plan, layout, x0, sig0, q, Z, keep_covariance, progress):
         hint = "check the window, the channels' units and signs, or give measurement noise in --tuning"
         if plan.fast_elevator:
             hint = f"{fast_elevator_text(plan)}; log it faster, or end the window (--end) before the excitation"
-        raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
-                         f"({hint})", file=plan.source)
+        failed = WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output written "
+                            f"({hint})", file=plan.source)
+        failed.at = result.diverged_at  # (identify ends a window that ran on past the apogee there, and tries again)
+        raise failed
     return result
 
 

@@ -315,3 +315,24 @@ def test_without_the_launch_section_the_prometheus_logs_are_refused_and_told_to_
 def test_without_the_launch_section_the_prometheus_logs_agree(without_launch):
     cds = [loaded_drag(out, n)[0] for n, (done, out) in without_launch.items() if done.returncode == 0]
     assert len(cds) == 2 and abs(cds[0] / cds[1] - 1) <= 0.10, cds
+
+
+# --- a slower logger: the TeleMega's log with every tenth row (10 Hz) ---------------------------
+
+def test_the_telemega_at_10_hz_ends_at_the_apogee_and_follows_the_teams_curve(tmp_path):
+    # At 10 Hz the ejection's shock falls between samples, and the window ran on into the
+    # descent under the drogue, where the filter diverged (exit 1, before the window learnt to
+    # end at the barometric apogee when the stretch past it fails). Measured: 0.270, 0.81 of
+    # the team's curve, as at 100 Hz (0.271).
+    log = LOGS / CASES["telemega"][0]
+    lines = log.read_text().splitlines()
+    head = next(i for i, line in enumerate(lines) if line and not line.startswith("#"))
+    slow = tmp_path / "telemega-10hz.csv"
+    slow.write_text("\n".join(lines[:head + 1] + lines[head + 1::10]) + "\n")
+    out = tmp_path / "out"
+    done = subprocess.run([sys.executable, "-m", "rocketid_cli", "run", str(slow), "--vehicle", str(HERE / CASES["telemega"][2]),
+                           "--out-dir", str(out), "-q"], capture_output=True, text=True)
+    _follows_team(done, out, "telemega")
+    _, meta = read_table(out / "identification.parquet", "identification")
+    assert "end at the barometric apogee" in meta["window"]["reason"], meta["window"]
+    assert any("ends at the barometric apogee" in w for w in meta["warnings"]), meta["warnings"]

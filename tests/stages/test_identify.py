@@ -583,3 +583,29 @@ def test_the_delay_probe_over_the_windows_start_decides_as_the_whole_window_did(
     assert "over the window;" in whole.metadata["delays"]["altitude"]["source"]
     for c in whole.columns:
         assert np.array_equal(np.asarray(short.columns[c]), np.asarray(whole.columns[c]), equal_nan=True), c
+
+
+def test_a_parachute_the_log_does_not_resolve_ends_the_window_at_the_apogee(flight, tmp_path):
+    # A slow logger misses the ejection's shock, and the window runs on into a descent under a
+    # parachute (20 m/s down, the accelerometer reading the canopy's pull) that no coast model
+    # describes. The run that fails past the apogee is made again to the barometric apogee,
+    # with a warning that says why, as if --end had been given there.
+    from rocketid_cli.core import events
+
+    frame, meta = read_table(flight, "telemetry")
+    t, h = frame["time"].to_numpy(), frame["altitude"].to_numpy()
+    apogee = events.detect_apogee(t, h)[0]
+    rng = np.random.default_rng(3)
+    down = t > apogee + 0.5
+    h = np.where(down, np.interp(apogee + 0.5, t, h) - 20.0 * (t - apogee - 0.5), h)
+    ax = np.where(down, 9.80665 + rng.normal(0.0, 0.3, t.size), frame["accel_x"].to_numpy())
+    keep = {k: v for k, v in meta.items() if k not in ("schema", "created_by", "command", "settings", "inputs")}
+    src = tmp_path / "chute.parquet"
+    write_table(src, {"time": t, "altitude": h, "accel_x": ax, "mass": frame["mass"].to_numpy()}, "telemetry", "test", {}, [],
+                keep)
+    r, _ = stage.identify(src)
+    assert abs(r.metadata["window"]["end"] - apogee) < 0.11, r.metadata["window"]
+    assert "end at the barometric apogee" in r.metadata["window"]["reason"], r.metadata["window"]
+    assert any(w.startswith("the window to the log's own end of the coast could not be identified") for w in r.warnings)
+    given, _ = stage.identify(src, end=apogee)
+    assert r.metadata["parameters"]["cd0"]["value"] == given.metadata["parameters"]["cd0"]["value"]

@@ -49,7 +49,8 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
             raise failed from None
         window = result.metadata["window"]
         window["reason"] = window["reason"].replace("end from --end", f"end at the barometric apogee at {apogee:.2f} s")
-        result.warnings.append(f"the window to the log's own end of the coast could not be identified ({failed.detail}); it "
+        why = failed.detail.split("; no output written")[0]
+        result.warnings.append(f"the window to the log's own end of the coast could not be identified ({why}); it "
                                f"ends at the barometric apogee at {apogee:.2f} s instead: past it a parachute likely deployed "
                                "with a shock the log's rate does not resolve (give --end to choose the end)")
     if vehicle.launch_given and options.start is None and "pitch" not in plan.channels:

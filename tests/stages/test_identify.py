@@ -606,6 +606,7 @@ def test_a_parachute_the_log_does_not_resolve_ends_the_window_at_the_apogee(flig
     r, _ = stage.identify(src)
     assert abs(r.metadata["window"]["end"] - apogee) < 0.11, r.metadata["window"]
     assert "end at the barometric apogee" in r.metadata["window"]["reason"], r.metadata["window"]
-    assert any(w.startswith("the window to the log's own end of the coast could not be identified") for w in r.warnings)
+    said = [w for w in r.warnings if w.startswith("the window to the log's own end of the coast could not be identified")]
+    assert said and "filter diverged at t = " in said[0] and "no output written" not in said[0], r.warnings
     given, _ = stage.identify(src, end=apogee)
     assert r.metadata["parameters"]["cd0"]["value"] == given.metadata["parameters"]["cd0"]["value"]

@@ -83,12 +83,19 @@ COEFFICIENT_SLOT = {"cl_alpha": 0, "cl_alpha_star": 0, "cl_delta_e": 1, "cd0": 2
 ACCEL_X, ACCEL_Y = -1, -2  # measure_points' codes for the channels computed from the loads
 
 
+def term_slots(params) -> np.ndarray:
+    """Return where each of eq. 4's seven terms sits among ``params`` (their index), -1 for a
+    term not carried (zero)."""
+    slots = np.full(7, -1, dtype=np.int64)
+    for j, name in enumerate(params):
+        slots[COEFFICIENT_SLOT[name]] = j
+    return slots
+
+
 def _slots(layout: Layout) -> np.ndarray:
     """Return the state index of each of eq. 4's seven terms, -1 for a term not carried (zero)."""
-    slots = np.full(7, -1, dtype=np.int64)
-    for j, name in enumerate(layout.params):
-        slots[COEFFICIENT_SLOT[name]] = layout.n_dyn + j
-    return slots
+    slots = term_slots(layout.params)
+    return np.where(slots >= 0, slots + layout.n_dyn, -1)
 
 
 class ChannelRecord(NamedTuple):

@@ -45,9 +45,7 @@ def _identified_coeffs(model, names, t_id, history, final, running, vehicle):
     """Coefficients of the identified model; ``history`` is (K, n_params) over ``t_id``."""
     # idmodels.coefficients on one state row, with where each of eq. 4's terms sits among the
     # parameters found once (the integrator calls this tens of thousands of times)
-    slots = [-1] * 7
-    for j, name in enumerate(names):
-        slots[idmodels.COEFFICIENT_SLOT[name]] = j
+    slots = [int(i) for i in idmodels.term_slots(names)]
     running_of = [Lerp(t_id, history[:, j]) for j in range(len(names))] if running else None
 
     def coeffs(t, mach, alpha, de, omega, v):

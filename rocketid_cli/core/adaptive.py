@@ -1,0 +1,96 @@
+"""The identification filter's adaptive measurement noise: one variance per channel, adapted
+to the innovations and never under the given noise, by variational Bayes (the default) or by
+covariance matching; and the watch that drops a channel whose noise stays past its ceiling.
+
+The kernels read and write the filter's records (:mod:`.filter`: ``carry`` holds each
+channel's inverse-gamma shape and scale, ``vb_alpha`` and ``vb_beta``, whose ratio is the
+variance; ``noise`` the given variances and the ceilings; ``cfg`` the settings; ``out`` the
+adapted noise written at each step). :func:`.filter.gated_update_k` calls one of the two
+updates once the gate has chosen the readings to take.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import ukf
+from .jit import kernel
+
+
+@kernel
+def noise_var(carry, noise, j):
+    """Channel j's measurement variance now: the adapted one, never under the given R."""
+    return max(carry.vb_beta[j] / carry.vb_alpha[j], noise.R_diag[j])
+
+
+@kernel
+def vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
+    """The variational-Bayes measurement update (Särkkä and Nummenmaa 2009, diagonal R): each
+    channel read gains half a sample of shape, and its scale takes half the posterior residual
+    squared plus half the posterior's spread in that reading; R and the update are refined
+    cfg.adapt_iterations times from the same sigma points. A channel whose adapted noise stays
+    above its ceiling for cfg.drop_time, once the gate applies (cfg.gate_after), is dropped
+    from the time it went over. A reading weighed down at the gate (``extra`` (m,) > 0, its
+    added variance) keeps that weight, and teaches the noise at most a reading at the gate
+    would (``gating`` sigmas): a spike barely moves the noise, a channel that stays out raises
+    it step by step. Return (x, P)."""
+    n_sel = idx.size
+    beta_prior = np.empty(n_sel)
+    for a in range(n_sel):
+        j = idx[a]
+        carry.vb_alpha[j] += 0.5
+        beta_prior[a] = carry.vb_beta[j]
+    for _ in range(cfg.adapt_iterations):
+        C = S - R  # the predicted readings' covariance without the noise
+        Sinv_y = np.linalg.solve(S, y)
+        Sinv_C = np.linalg.solve(S, C)
+        resid = y - C @ Sinv_y  # the reading minus its posterior prediction (linearised)
+        spread = C - C @ Sinv_C
+        for a in range(n_sel):
+            j = idx[a]
+            r2 = resid[a] ** 2
+            if extra[j] > 0.0:
+                r2 = min(r2, gating**2 * (C[a, a] + noise_var(carry, noise, j)))
+            carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread[a, a], 0.0)
+            R[a, a] = noise_var(carry, noise, j) + extra[j]
+        xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+    watch_ceiling(idx, k, t, noise, cfg, carry, out)
+    return xu, Pu
+
+
+@kernel
+def matching_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
+    """The covariance-matching measurement update (Mehra 1972, innovation-based, diagonal R):
+    each channel's variance is the forgetting-weighted mean of its innovation squared less the
+    predicted reading's spread, S_jj - R_jj, never under the given R; the update is then made
+    once with it. It keeps the weight and the weighted sum in carry.vb_alpha and vb_beta, so
+    the forgetting and :func:`noise_var` are the VB's. A reading weighed down at the gate
+    (``extra`` > 0) counts at most as one at the gate (``gating`` sigmas). Return (x, P)."""
+    for a in range(idx.size):
+        j = idx[a]
+        y2 = y[a] ** 2
+        if extra[j] > 0.0:
+            y2 = min(y2, gating**2 * S[a, a])
+        carry.vb_alpha[j] += 1.0
+        carry.vb_beta[j] += y2 - (S[a, a] - R[a, a])
+        R[a, a] = noise_var(carry, noise, j) + extra[j]
+    xu, Pu, _y, _S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+    watch_ceiling(idx, k, t, noise, cfg, carry, out)
+    return xu, Pu
+
+
+@kernel
+def watch_ceiling(idx, k, t, noise, cfg, carry, out):
+    """Write the adapted noise of the channels read at k, and drop one whose noise has stayed
+    above its ceiling for cfg.drop_time, once the gate applies, from the time it went over."""
+    for a in range(idx.size):
+        j = idx[a]
+        var = noise_var(carry, noise, j)
+        out.noise_std[k, j] = np.sqrt(var)
+        if var > noise.R_ceiling[j] and t[k] - t[0] >= cfg.gate_after:  # (not while the state settles)
+            if not np.isfinite(carry.ceiling_since[j]):
+                carry.ceiling_since[j] = t[k]
+            elif t[k] - carry.ceiling_since[j] >= cfg.drop_time:
+                carry.dropped_at[j] = carry.ceiling_since[j]
+        else:
+            carry.ceiling_since[j] = np.nan

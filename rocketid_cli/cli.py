@@ -129,9 +129,11 @@ def _guard(debug: bool, work):
         _fail(f"{exc.filename or 'a file'}: {exc.strerror or exc}", 2)
     except KeyboardInterrupt:
         _interrupted(previous)
-    except SystemError:
-        # A Ctrl-C that lands while numba loads a kernel from its cache is raised inside its
-        # unpickler, and the compiled dispatcher reports it as a SystemError: still the Ctrl-C.
+    except Exception:
+        # A Ctrl-C that lands inside compiled code comes back as that code's own error: numba's
+        # dispatcher reports one raised in its cache unpickler as a SystemError, and
+        # matplotlib's Agg renderer as "ValueError: Invalid bounding box". Once a Ctrl-C was
+        # requested, what it broke is the Ctrl-C; without one, the error is raised.
         if not interrupt.requested():
             raise
         _interrupted(previous)

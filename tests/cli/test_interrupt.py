@@ -13,6 +13,8 @@ import zlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import pytest
+
 
 SCRIPT = str(Path(sys.executable).parent / "rocketid")
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
@@ -75,19 +77,23 @@ def test_ctrl_c_during_identify_smooth(tmp_path):
     _cases(tmp_path, "identify", cmd, ["id.parquet"])
 
 
-def test_a_ctrl_c_inside_numbas_cache_loader_is_still_the_ctrl_c():
+@pytest.mark.parametrize("error", ["SystemError('CPUDispatcher returned a result with an exception set')",
+                                   "ValueError('Invalid bounding box')"])
+def test_a_ctrl_c_inside_compiled_code_is_still_the_ctrl_c(error):
     # Numba's compiled dispatcher reports a KeyboardInterrupt raised in its unpickler (a kernel
-    # loaded from the cache when the signal lands) as a SystemError; that is still exit 130.
-    # A SystemError without a Ctrl-C is a real error and is raised.
+    # loaded from the cache when the signal lands) as a SystemError, and matplotlib's Agg
+    # renderer one raised while it draws a path as a ValueError (seen in a clean-clone run of
+    # the test above); each is still exit 130. The same error without a Ctrl-C is a real error
+    # and is raised.
     code = ("from rocketid_cli import cli, interrupt\n"
             "def work():\n"
             "    interrupt._requested = {flag}\n"
-            "    raise SystemError('CPUDispatcher returned a result with an exception set')\n"
+            "    raise {error}\n"
             "try:\n"
             "    cli._guard(False, work)\n"
             "except cli.typer.Exit as exc:  # (the command line turns it into the exit status)\n"
             "    raise SystemExit(exc.exit_code) from None\n")
-    done = subprocess.run([sys.executable, "-c", code.format(flag=True)], capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-c", code.format(flag=True, error=error)], capture_output=True, text=True)
     assert done.returncode == 130 and done.stderr.strip() == "rocketid: interrupted; no output was written", done.stderr
-    done = subprocess.run([sys.executable, "-c", code.format(flag=False)], capture_output=True, text=True)
-    assert done.returncode == 1 and "SystemError" in done.stderr
+    done = subprocess.run([sys.executable, "-c", code.format(flag=False, error=error)], capture_output=True, text=True)
+    assert done.returncode == 1 and error.split("(")[0] in done.stderr

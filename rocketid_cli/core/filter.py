@@ -207,32 +207,12 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     that ``progress(fraction, text)`` can report between them.
     """
     K, m = Z.shape
-    n = layout.n
-    w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
-    if settings.adapt_method not in ADAPT_METHODS:
-        raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
-    cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
-                     float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
-                     float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
-                     float(settings.drop_time), settings.adapt_method == "matching", float(settings.transonic_low),
-                     float(settings.transonic_high), float(settings.transonic_sigma) ** 2)
     t = np.ascontiguousarray(t, dtype=float)
     f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
     readings = Readings(t, f64(Z), f64(elevator), f64(held_elevator(elevator, settings.elevator_hold)), f64(mass),
                         np.zeros(K, dtype=np.bool_) if manoeuvre is None else np.ascontiguousarray(manoeuvre, dtype=np.bool_))
-    ceiling = np.full(m, np.inf) if R_ceiling is None else f64(R_ceiling)
-    noise = Noise(f64(Q_rate), f64(R_diag), ceiling, w.wm, w.wc)
-    out = Outputs(np.full((K, n), np.nan), np.full((K, n), np.nan), np.full((K, m), np.nan), np.full((K, m), np.nan),
-                  np.full(K, np.nan), np.zeros(m, dtype=np.int64), np.empty((K if keep_covariance else 0, n, n)),
-                  np.zeros((_MAX_REPAIRS, 3)), np.full((K, m), np.nan), np.zeros(K, dtype=np.bool_))
-    # The adapted noise starts at the given R with the weight of two readings (alpha = 1, as
-    # Särkkä and Nummenmaa start it): the first innovations, where the model's error shows
-    # most, move it at once; it then settles to a forgetting time's worth of readings.
-    a0 = 1.0
-    carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]),
-                  np.full(m, a0), a0 * f64(R_diag), np.full(m, np.nan), np.full(m, np.nan))
-    model = idmodels.model_record(layout, airframe)
-    reads = idmodels.channel_record(layout, channels)
+    cfg, noise, carry, model, reads = setup(layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling)
+    out = outputs(K, layout.n, m, keep_covariance)
     status, value, why = _OK, 0.0, ""
     for k0 in range(0, K, CHUNK):
         try:
@@ -244,6 +224,44 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
         if progress is not None:
             k = min(K, k0 + CHUNK) - 1
             progress((k + 1) / K, f"t = {t[k]:.1f} s")
+    return finish(status, value, why, t, out, carry, channels, settings, keep_covariance)
+
+
+def setup(layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling=None):
+    """Return the compiled loop's records but the readings and outputs: (LoopConfig, Noise,
+    Carry, the model's record, the channels' record), as :func:`run` takes its arguments."""
+    m = len(channels)
+    n = layout.n
+    w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
+    if settings.adapt_method not in ADAPT_METHODS:
+        raise ValueError(f"adapt_method: expected one of {ADAPT_METHODS}, got {settings.adapt_method!r}")
+    cfg = LoopConfig(float(w.n + w.lam), float(settings.max_substep), float(settings.gate), float(settings.gate_after),
+                     float(settings.gate_release), float(settings.divergence_nis), float(settings.divergence_time),
+                     float(settings.nis_window), float(settings.adapt_time), int(settings.adapt_iterations),
+                     float(settings.drop_time), settings.adapt_method == "matching", float(settings.transonic_low),
+                     float(settings.transonic_high), float(settings.transonic_sigma) ** 2)
+    f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
+    ceiling = np.full(m, np.inf) if R_ceiling is None else f64(R_ceiling)
+    noise = Noise(f64(Q_rate), f64(R_diag), ceiling, w.wm, w.wc)
+    # The adapted noise starts at the given R with the weight of two readings (alpha = 1, as
+    # Särkkä and Nummenmaa start it): the first innovations, where the model's error shows
+    # most, move it at once; it then settles to a forgetting time's worth of readings.
+    a0 = 1.0
+    carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]),
+                  np.full(m, a0), a0 * f64(R_diag), np.full(m, np.nan), np.full(m, np.nan))
+    return cfg, noise, carry, idmodels.model_record(layout, airframe), idmodels.channel_record(layout, channels)
+
+
+def outputs(K, n, m, keep_covariance=False) -> Outputs:
+    """Empty outputs for K steps of n states and m channels."""
+    return Outputs(np.full((K, n), np.nan), np.full((K, n), np.nan), np.full((K, m), np.nan), np.full((K, m), np.nan),
+                   np.full(K, np.nan), np.zeros(m, dtype=np.int64), np.empty((K if keep_covariance else 0, n, n)),
+                   np.zeros((_MAX_REPAIRS, 3)), np.full((K, m), np.nan), np.zeros(K, dtype=np.bool_))
+
+
+def finish(status, value, why, t, out, carry, channels, settings, keep_covariance=False) -> FilterResult:
+    """The FilterResult of a loop over the times ``t`` that stopped with ``status`` (and the
+    compiled loop's ``value``, or the ``why`` of a breakdown), from its outputs and carry."""
     n_repairs = int(carry.counters[_REPAIRS])
     repairs = [ukf.repair_message(int(kind), amount) + f" at t = {t[int(step)]:.3f} s"
                for step, kind, amount in out.repair_log[:min(n_repairs, _MAX_REPAIRS)]]

@@ -1,0 +1,511 @@
+"""Causal identification: each estimate at time t from the readings up to t, as a flight computer
+or a ground station has them (``rocketid live``, and ``rocketid identify --causal`` on a
+finished log, which runs this same code).
+
+:class:`Online` takes one reading at a time. Its phases:
+
+- ``pad``: readings kept (the last LIVE_PAD s) until liftoff, found as :func:`.events.detect_liftoff`
+  finds it (a_x over 2 g for 0.2 s, walked back to the last reading under 1.2 g). A stream that
+  starts decelerating (a_x under zero for 0.3 s) started in the coast: liftoff is its first reading.
+- ``boost``: until the burnout is decided, BURNOUT_CONFIRM s after the axial force turned
+  negative for 0.3 s (:func:`.events.detect_burnout` looks that far); then the window starts
+  at the first reading BURNOUT_MARGIN s after burnout whose last TRANSIENT_MARGIN s of altitude
+  do not fall TRANSIENT_DROP under the burnout's (a barometer's burnout transient).
+- ``coast``: the filter, one step per reading. It is planned at the window's first reading,
+  from the readings up to it, where the offline plan looks at the whole window (each choice is
+  in ``CAUSAL``, the metadata's ``causal``). auto with an elevator runs the lumped and the full
+  model side by side and gives, at each step, the one the offline rule keeps on the innovations
+  so far.
+- ``ended``: after the next motor's ignition (a_x over 2 g for 0.2 s), an ejection shock (|a_x|
+  over CHUTE_LOAD once the estimated climb rate is under g CHUTE_BEFORE_APOGEE), the speed
+  channel under SLOW_SPEED, or a divergence past the apogee (the estimates up to where the
+  innovations grew stand, as offline where a window runs on into the descent).
+
+A divergence before the apogee stops the run with the offline message (exit 1).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import events, idmodels
+from ..core.atmosphere import G0, isa
+from ..core.rules import (BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
+                          CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
+                          NOISE_FLOOR, SLOW_SPEED, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
+from ..core.initial import initial_state
+from ..core.stats import mad_noise
+from ..core.stepper import Stepper
+from ..errors import InputError, WorkFailed
+from . import idguards, idplan, idresult
+from .idchoice import ModelChoice, Window, table_priors
+from .idpasses import Outcome
+from .idplan import FIRST_PASS, REMOVED, STATE, Bias, Noise, Plan
+from .idread import MEASURED, UNITS, Flight
+
+LIVE_PAD = 30.0  # s of readings kept on the pad before liftoff
+BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
+IGNITION = 2.0 * G0  # m/s²: a later motor burning
+IGNITION_HOLD = 0.2  # s it must last
+PHASES = ("pad", "boost", "coast", "ended")
+
+# What the causal mode does where the offline mode looks ahead, by the offline step.
+CAUSAL = {
+    "window": "starts once the burnout is decided, BURNOUT_CONFIRM s after a_x turns negative; ends at an event as it "
+              "is seen (offline: the whole log's events, and a retry ending at the apogee)",
+    "model": "auto with an elevator runs the lumped and the full model side by side and gives at each step the one "
+             "whose a_y innovations so far the offline rule keeps (offline: a correlation over the whole window)",
+    "measurement_noise": "from the pad's readings (offline: the whole window's); the adaptive noise takes it from there",
+    "initial_state": "the altitude and its rate fitted to the readings from burnout up to the window's start (offline: "
+                     "the window's first INITIAL_FIT s)",
+    "altitude_delay": "a state throughout, starting at the boost fit's delay where that explains the climb (offline: "
+                      "a first pass decides whether to keep it, and the boost's delay is taken out of the readings)",
+    "accel_y_bias": "a state throughout where the pad does not measure it (offline: a first pass's estimate is removed)",
+    "elevator": "as logged, held over a missing reading (offline: spikes replaced and a fixed-lag estimate)",
+    "early_faults": "taken (offline: short faults in the first seconds are found from their neighbours on both sides)",
+    "launch_sensitivity": "not run (offline: a second run without the vehicle's [launch] section)",
+}
+
+
+@dataclass
+class _Model:
+    """One model's filter, for auto's side-by-side comparison."""
+
+    candidate: idplan.Candidate
+    stepper: Stepper
+    ay_sum: float = 0.0
+    ay_count: int = 0
+    failed: str | None = None
+
+    def ay_rms(self):
+        return np.sqrt(self.ay_sum / self.ay_count) if self.ay_count else np.nan
+
+
+class Online:
+    """Causal identification, one reading at a time (module docstring).
+
+    ``columns``: the canonical channels the stream carries (of idread's), in the order
+    :meth:`push` takes them. ``history``: keep every step, for :meth:`finish`'s table (a
+    stream of any length keeps a fixed buffer without it). ``rate``: the expected rate (Hz),
+    which sizes that buffer."""
+
+    def __init__(self, vehicle, tuning, columns, model="auto", estimate_bias=None, source=None, history=True,
+                 rate=100.0):
+        self.vehicle, self.tuning, self.source = vehicle, tuning, source
+        self.columns = tuple(columns)
+        self.col = {c: i for i, c in enumerate(self.columns)}
+        if "altitude" not in self.col:
+            raise InputError("the stream has no altitude column; identification needs it", file=source, column="altitude")
+        if "accel_x" not in self.col:
+            raise InputError("the stream has no accel_x column: the causal mode finds liftoff and burnout from the "
+                             "axial accelerometer (identify without --causal works from the altitude alone)",
+                             file=source, column="accel_x")
+        self.options = idplan.Options(model, None, None, estimate_bias, False)
+        self.history, self.rate = history, rate
+        self.phase = "pad"
+        self.rows = deque()  # (t, values) up to the window's start
+        self.last_t = -np.inf
+        self.dropped = {"late": 0, "duplicate": 0}
+        self.liftoff = self.crossing = self.burnout = self.start = None
+        self._run = {"high": None, "low": None, "neg": None, "ign": None}
+        self.h_burnout = None
+        self.models: list[_Model] = []
+        self.end = None
+        self.end_reason = None
+        self.events = []  # (time, text) as they happen
+        self.elevator_last = 0.0
+        self.elevator_sigma = None
+        self.steps = 0
+        self.plan = None
+
+    # --- readings -------------------------------------------------------------------------
+
+    def push(self, t: float, values) -> bool:
+        """Take one reading (``values`` in :attr:`columns` order, SI, NaN = missing); return
+        whether a filter step was taken. A reading at or before the last one is counted and
+        passed over (a late or repeated datagram)."""
+        if not t > self.last_t:
+            self.dropped["duplicate" if t == self.last_t else "late"] += 1
+            return False
+        self.last_t = t
+        values = np.asarray(values, dtype=float)
+        ax = values[self.col["accel_x"]]
+        if self.phase == "pad":
+            self.rows.append((t, values))
+            while self.rows and self.rows[0][0] < t - LIVE_PAD:
+                self.rows.popleft()
+            self._watch_liftoff(t, ax)
+        elif self.phase == "boost":
+            self.rows.append((t, values))
+            self._watch_burnout(t, ax)
+        elif self.phase == "coast":
+            return self._coast(t, values, ax)
+        return False
+
+    def _event(self, t, text):
+        self.events.append((float(t), text))
+
+    def _watch_liftoff(self, t, ax):
+        r = self._run
+        if not np.isfinite(ax):
+            return
+        if ax > 2.0 * G0:
+            if r["high"] is None:
+                r["high"] = t
+                r["walk"] = r["low"] if r["low"] is not None else self.rows[0][0]
+            if t - r["high"] >= 0.2:
+                self.liftoff = r["walk"]
+                self.phase = "boost"
+                self._event(t, f"liftoff at {self.liftoff:.2f} s")
+            return
+        r["high"] = None
+        if ax <= 1.2 * G0:
+            r["low"] = t
+        if ax < 0.0:  # decelerating: the stream started in the coast
+            r["neg"] = t if r["neg"] is None else r["neg"]
+            if t - r["neg"] >= 0.3:
+                self.liftoff = self.rows[0][0]
+                self.crossing = r["neg"]
+                self.phase = "boost"
+                self._event(t, f"the stream starts in flight, decelerating from {self.crossing:.2f} s")
+        else:
+            r["neg"] = None
+
+    def _watch_burnout(self, t, ax):
+        r = self._run
+        if self.crossing is None and np.isfinite(ax) and t > self.liftoff + 0.1:
+            if ax < 0.0:
+                r["neg"] = t if r["neg"] is None else r["neg"]
+                if t - r["neg"] >= 0.3:
+                    self.crossing = r["neg"]
+            else:
+                r["neg"] = None
+        if self.crossing is None:
+            return
+        if self.burnout is None and t >= self.crossing + BURNOUT_CONFIRM:
+            tt, a = self._prefix("accel_x")
+            self.burnout = events.detect_burnout(tt, a, self.liftoff) or self.crossing
+            self._event(t, f"burnout at {self.burnout:.2f} s")
+            tt, h = self._prefix("altitude")
+            near = (tt >= self.burnout - BURNOUT_MARGIN) & (tt <= self.burnout) & np.isfinite(h)
+            self.h_burnout = float(np.max(h[near])) if near.any() else None
+        if self.burnout is None or t < self.burnout + BURNOUT_MARGIN:
+            return
+        if self.h_burnout is not None and t < self.burnout + TRANSIENT_SEARCH:
+            tt, h = self._prefix("altitude")
+            recent = (tt >= t - TRANSIENT_MARGIN) & (tt > self.burnout) & np.isfinite(h)
+            if recent.any() and np.min(h[recent]) < self.h_burnout - TRANSIENT_DROP:
+                return  # the barometer's burnout transient
+        self._begin(t)
+
+    def _prefix(self, name):
+        t = np.fromiter((r[0] for r in self.rows), float, len(self.rows))
+        y = np.fromiter((r[1][self.col[name]] for r in self.rows), float, len(self.rows))
+        return t, y
+
+    # --- the window's plan ----------------------------------------------------------------
+
+    def _begin(self, t):
+        """Plan the filter from the readings up to ``t``, the window's first (module docstring)."""
+        self.start = t
+        tt = np.fromiter((r[0] for r in self.rows), float, len(self.rows))
+        vals = np.array([r[1] for r in self.rows])
+        channels = {c: vals[:, i] for c, i in self.col.items() if np.isfinite(vals[:, i]).any()}
+        meta = {"liftoff_time": self.liftoff, "burnout_time": self.burnout}
+        prefix = Flight(self.source, tt, channels, meta)
+        self.plan, candidates = causal_plan(prefix, self.vehicle, self.tuning, self.options, t, self.burnout)
+        self.rows.clear()
+        plan = self.plan
+        R_ceiling = np.array([NOISE_CEILING[c] ** 2 for c in plan.channels])
+        for cand in candidates:
+            stepper = Stepper(cand.layout, plan.airframe, plan.channels, cand.x0, np.diag(cand.sig0**2),
+                              np.diag(np.square(cand.q)), plan.R_diag, plan.settings, R_ceiling, self.history, self.rate)
+            self.models.append(_Model(cand, stepper))
+        self.mass_col = self.col.get("mass")
+        self.elevator_col = self.col.get("elevator")
+        self.elevator_sigma = plan.elevator_record.get("noise_sigma")
+        self.removed = np.array([plan.biases[c].value if c in plan.biases and plan.biases[c].treatment == REMOVED else 0.0
+                                 for c in plan.channels])
+        self.zcols = [self.col[c] for c in plan.channels]
+        self.phase = "coast"
+        self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
+                       + (" and ".join(m.candidate.layout.model for m in self.models)))
+        self._coast(t, vals[-1], vals[-1][self.col["accel_x"]])
+
+    # --- the coast ------------------------------------------------------------------------
+
+    def _coast(self, t, values, ax) -> bool:
+        since = t - self.start
+        r = self._run
+        if np.isfinite(ax):
+            climb = self.climb_rate()
+            if since > CHUTE_AFTER_START and abs(ax) > CHUTE_LOAD and climb < G0 * CHUTE_BEFORE_APOGEE:
+                return self._stop(t, f"a parachute (|a_x| > {CHUTE_LOAD / G0:g} g) at {t:.2f} s")
+            if ax > IGNITION:
+                r["ign"] = t if r["ign"] is None else r["ign"]
+                if t - r["ign"] >= IGNITION_HOLD:
+                    return self._stop(r["ign"], f"the next motor's ignition at {r['ign']:.2f} s", drop_from=r["ign"])
+            else:
+                r["ign"] = None
+        if "velocity" in self.col and since > CHUTE_AFTER_START and values[self.col["velocity"]] < SLOW_SPEED:
+            return self._stop(t, f"too slow (under {SLOW_SPEED:g} m/s) at {t:.2f} s")
+        z = values[self.zcols] - self.removed
+        e = self.elevator_last
+        if self.elevator_col is not None and np.isfinite(values[self.elevator_col]):
+            e = float(values[self.elevator_col])
+        moved = self.elevator_sigma is not None and self.steps > 0 and abs(e - self.elevator_last) > MOVED_SIGMAS * self.elevator_sigma
+        self.elevator_last = e
+        mass = self.vehicle.mass
+        if self.mass_col is not None and np.isfinite(values[self.mass_col]):
+            mass = float(values[self.mass_col])
+        j_ay = self.plan.channels.index("accel_y") if "accel_y" in self.plan.channels else None
+        running = False
+        for m in self.models:
+            if m.failed is not None:
+                continue
+            if m.stepper.step(t, z, e, mass, moved) != 0:
+                m.failed = m.stepper.result().diverged_why
+                continue
+            running = True
+            if j_ay is not None and since >= COMPARE_AFTER:
+                y = m.stepper.out.innov[m.stepper.k - 1, j_ay]
+                if np.isfinite(y):
+                    m.ay_sum += y * y
+                    m.ay_count += 1
+        self.steps += 1
+        if not running:
+            return self._diverged(t)
+        return True
+
+    def pick(self) -> _Model:
+        """The model given now: the only one running, or the lumped one unless its a_y
+        innovations' RMS so far is over LUMPED_FIT times the full model's."""
+        alive = [m for m in self.models if m.failed is None] or self.models
+        if len(alive) == 1:
+            return alive[0]
+        lumped, full = alive
+        ratio = lumped.ay_rms() / full.ay_rms()
+        return full if np.isfinite(ratio) and ratio > LUMPED_FIT else lumped
+
+    def climb_rate(self) -> float:
+        """The estimated climb rate now (m/s), +inf before the window."""
+        if not self.models or self.steps == 0:
+            return np.inf
+        m = self.pick()
+        x = m.stepper.x[None, :]
+        gamma = float(idmodels.flight_path(m.candidate.layout, x)[0])
+        return float(x[0, 1] * np.sin(gamma))
+
+    def _stop(self, t, why, drop_from=None) -> bool:
+        self.end, self.end_reason, self.phase = float(t), why, "ended"
+        self.drop_from = drop_from
+        self._event(t, f"the window ends at {why}")
+        return False
+
+    def _diverged(self, t) -> bool:
+        m = self.pick()
+        good_k = m.stepper.good[0]
+        climb = np.inf
+        if good_k > 0:
+            x = m.stepper.out.x[good_k - 1][None, :]
+            climb = float(x[0, 1] * np.sin(idmodels.flight_path(m.candidate.layout, x)[0]))
+        if climb < 0.0:  # past the apogee: the descent, which no coast model describes
+            t_good = float(m.stepper.readings.t[good_k - 1])
+            self.diverged_after_apogee = (m.failed, t_good)
+            return self._stop(t_good, f"a divergence past the apogee ({m.failed}), the last consistent step at {t_good:.2f} s",
+                              drop_from=t_good + 1e-9)
+        self.phase = "ended"
+        self.end_reason = "diverged"
+        why = m.failed
+        raise WorkFailed(f"the filter diverged ({why}); no output written (check the window, the channels' units and signs, "
+                         "or give measurement noise in --tuning)", file=self.source)
+
+    # --- what a step gives ----------------------------------------------------------------
+
+    def record(self) -> dict:
+        """The estimates now, as live writes them (docs/contract.md, ``rocketid live``)."""
+        rec = {"time": self.last_t, "phase": self.phase}
+        if not self.models or self.steps == 0:
+            return rec
+        m = self.pick()
+        layout, s = m.candidate.layout, m.stepper
+        x, sd = s.x, s.std
+        rec["model"] = layout.model
+        rec["parameters"] = {p: [float(x[layout.index(p)]), float(sd[layout.index(p)])] for p in layout.extras}
+        cl, cd, cm = idmodels.coefficients(layout, x[None, :], np.array([self.elevator_last]), self.plan.airframe)
+        rec["cl"], rec["cd"], rec["cm"] = float(cl[0]), float(cd[0]), float(cm[0])
+        rec["mach"] = float(x[1] / isa(x[0] + self.plan.airframe.site_altitude)[3])
+        rec["speed"], rec["altitude"] = float(x[1]), float(x[0])
+        nis = s.nis()
+        rec["nis"] = nis if np.isfinite(nis) else None
+        rec["channels"] = s.in_use()
+        return rec
+
+    # --- the table ------------------------------------------------------------------------
+
+    def finish(self, vehicle_meta: dict, settings: dict) -> idresult.IdentifyResult:
+        """The identification table of the window so far, as identify writes it, with the guards
+        applied; raise WorkFailed where the stream never reached a window or a guard refuses."""
+        if not self.models:
+            where = {"pad": "no liftoff was seen (a_x never over 2 g for 0.2 s)",
+                     "boost": "the burnout was not decided (a_x never under zero for 0.3 s and then 1 s more)"}[self.phase]
+            raise WorkFailed(f"no window to identify: {where}; no output written", file=self.source)
+        m = self.pick()
+        s = m.stepper
+        upto = s.k
+        if getattr(self, "drop_from", None) is not None:
+            upto = int(np.searchsorted(s.readings.t[:s.k], self.drop_from, side="left"))
+        if upto < MIN_WINDOW_SAMPLES:
+            raise WorkFailed(f"the window from {self.start:.2f} s holds {upto} steps; expected at least {MIN_WINDOW_SAMPLES}; "
+                             "no output written", file=self.source)
+        result = s.result(upto)
+        if result.diverged_at is not None:
+            raise WorkFailed(f"the filter diverged at t = {result.diverged_at:.3f} s: {result.diverged_why}; no output "
+                             "written", file=self.source)
+        t = result.time
+        end = float(t[-1])
+        reason = self.plan.window.reason + "; end at " + (self.end_reason or "the end of the readings")
+        r = s.readings
+        plan = _replace_plan(self.plan, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
+                             elevator=r.elevator[:upto].copy(), mass=r.mass[:upto].copy(), moved=r.manoeuvre[:upto].copy())
+        cand = m.candidate
+        outcome = Outcome(cand.layout, cand.x0, cand.sig0, cand.q, result, dict(self.plan.biases), {}, None)
+        out = idresult.build(plan, outcome, None, vehicle_meta, settings)
+        meta = out.metadata
+        if len(self.models) == 2:
+            rms = {mm.candidate.layout.model: float(mm.ay_rms()) for mm in self.models}
+            failed = [mm for mm in self.models if mm.failed is not None]
+            meta["model_reason"] = ("auto: an elevator channel, so the lumped and the full model ran side by side; "
+                                    + (f"the {failed[0].candidate.layout.model} model diverged ({failed[0].failed}), so the "
+                                       f"{m.candidate.layout.model} model" if failed else
+                                       f"the lumped model's a_y innovations are {rms['lumped'] / rms['full']:.2f} times the "
+                                       f"full model's RMS after {COMPARE_AFTER:g} s, so the {m.candidate.layout.model} model"))
+            meta["model_comparison"] = {"accel_y_innovation_rms": rms, "threshold": LUMPED_FIT}
+        if getattr(self, "diverged_after_apogee", None):
+            why, when = self.diverged_after_apogee
+            out.warnings.append(f"the filter's innovations grew past the apogee ({why}); the window ends at the last "
+                                f"consistent step, {when:.2f} s: past the apogee a parachute likely deployed")
+        late = self.dropped["late"] + self.dropped["duplicate"]
+        if late:
+            out.warnings.append(f"{self.dropped['late']} late and {self.dropped['duplicate']} repeated readings were passed over")
+        meta["causal"] = {"mode": "causal: each step's estimate uses only the readings up to its time", "lag_s": 0.0,
+                          "choices": CAUSAL, "events": [[a, b] for a, b in self.events], "readings_passed_over": self.dropped}
+        idguards.check(plan, out)
+        return out
+
+
+def _replace_plan(plan, **changes):
+    from dataclasses import replace
+    return replace(plan, **changes)
+
+
+def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list]:
+    """The plan at the window's first reading, ``start`` (s), from the readings up to it
+    (``prefix``, a :class:`.idread.Flight` with the liftoff and burnout in its meta); return
+    (the Plan, its candidates). Plan's arrays hold the first reading; the window's end is open."""
+    t = prefix.time
+    has = {c: prefix.has(c) for c in MEASURED + ("elevator", "mass")}
+    if options.model in ("full", "lumped"):
+        for ch in ("accel_y", "pitch_rate"):
+            if not has[ch]:
+                raise InputError(f"the {options.model} model needs the {ch} channel, which the stream lacks; use --model drag",
+                                 file=prefix.path, column=ch)
+    if options.model != "auto":
+        choice = ModelChoice(options.model, options.model, None, None)
+    elif not has["accel_y"] or not has["pitch_rate"]:
+        choice = ModelChoice("drag", "auto", None, None, missing=tuple(c for c in ("accel_y", "pitch_rate") if not has[c]))
+    elif not has["elevator"]:
+        choice = ModelChoice("full", "auto", None, None, passive=True)
+    else:
+        choice = ModelChoice("lumped", "auto", None, None)
+    models = ("lumped", "full") if options.model == "auto" and has["elevator"] and choice.model != "drag" else (choice.model,)
+    drag = choice.model == "drag"
+    channels = tuple(c for c in MEASURED if has[c] and (not drag or c in ("accel_x", "altitude", "velocity")))
+    liftoff = prefix.meta["liftoff_time"]
+    pad = t < liftoff
+    noise = {}
+    for c in channels:
+        if c in tuning.get("noise", {}):
+            noise[c] = Noise(float(tuning["noise"][c]), UNITS[c], "tuning")
+            continue
+        y = prefix.channels[c]
+        sel = pad if np.isfinite(y[pad]).sum() >= 10 else (t >= start - 1.0)  # the pad, else the last second
+        src = "estimated from the pad's readings" if sel is pad else "estimated from the last second before the window"
+        noise[c] = Noise(idplan._estimated_noise(c, t[sel], y[sel]), UNITS[c], src)
+    biases = idplan._biases(prefix, channels, drag, noise, vehicle, tuning, options.estimate_bias)
+    biases = {c: Bias(STATE, b.value, b.std, b.source) if b.treatment == FIRST_PASS else b for c, b in biases.items()}
+    window = Window(start, np.inf, f"start {BURNOUT_MARGIN:g} s or more after burnout at {burnout:.2f} s (decided at "
+                                   f"{start:.2f} s from the readings so far)", burnout)
+    boost = idplan._boost(prefix, window, vehicle)
+    warnings = []
+    delay0 = 0.0
+    if boost is not None and options.estimate_bias is not False:
+        at_limit = boost.delay >= BOOST_LAGS[-1] - 1e-9
+        if at_limit:
+            warnings.append(f"the barometer's delay fitted to the boost reached the search's limit ({BOOST_LAGS[-1]:.2f} s): "
+                            "it is no measured delay, so it was not used")
+        elif boost.delay >= BOOST_LAG_MIN and boost.rms < BOOST_LAG_FIT * boost.rms_no_delay:
+            delay0 = boost.delay
+    delays = {"altitude": idplan.Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
+    # The start state from the readings since burnout (at least INITIAL_FIT s' worth is not
+    # there yet): reversed in time, so that the fit's origin is the window's first reading.
+    since = t >= min(burnout, start - 0.25)
+    if np.isfinite(prefix.channels["altitude"][since]).sum() < 4:
+        since = t >= start - INITIAL_FIT
+    rev = {c: y[since][::-1] for c, y in prefix.channels.items()}
+    t_rev = t[since][::-1]
+    elevation = (None, None)
+    x_dyn, s_dyn = initial_state(drag, t_rev, rev, t_rev.size, noise["altitude"].sigma, boost, elevation)
+    site_h = float(x_dyn[0])
+    mach0 = float(x_dyn[1] / isa(site_h + vehicle.site_altitude)[3])
+    table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
+    settings, _smooth, _lag = idplan._filter_settings(tuning)
+    params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has["elevator"] or m == "drag" or not p.endswith("delta_e"))
+              for m in models}
+    candidates = []
+    states = tuple(c for c, b in biases.items() if b.treatment != REMOVED)
+    for m in models:
+        priors = {p: idplan._prior(p, tuning, table, mach0) for p in params[m]}
+        layout = idmodels.Layout(model=m, params=params[m], biases=states, delays=tuple(delays))
+        cand = idplan._candidate(layout, priors, biases, delays, x_dyn, s_dyn, tuning)
+        if delays and delay0:
+            cand.x0[layout.index("delay_altitude")] = delay0
+        candidates.append(cand)
+    elevator_record = {"smoothing": "off (causal: the elevator as logged)", "unit": "rad"}
+    if has["elevator"]:
+        if "elevator" in tuning.get("noise", {}):
+            elevator_record.update(noise_sigma=float(tuning["noise"]["elevator"]), noise_source="tuning")
+        else:
+            e = prefix.channels["elevator"]
+            sel = pad if np.isfinite(e[pad]).sum() >= 10 else np.isfinite(e)
+            elevator_record.update(noise_sigma=mad_noise(e[sel], NOISE_FLOOR["elevator"]), noise_source="the pad's readings")
+    speed_from = "velocity channel" if has["velocity"] else ("boost reconstruction" if boost else "altitude fit")
+    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    one = np.array([start])
+    plan = Plan(prefix.path, window, choice, channels, noise, biases, delays, boost, None, tuple(candidates), settings,
+                airframe, one, np.full((1, len(channels)), np.nan), np.zeros(1), np.full(1, vehicle.mass), None,
+                elevator_record, 0.0, speed_from, tuple(warnings), options, vehicle.launch_given)
+    return plan, candidates
+
+
+def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, progress=None) -> Online:
+    """Feed a finished log's readings to :class:`Online` in order; return it (for :meth:`Online.finish`)."""
+    columns = tuple(c for c in idplan_read_order() if flight.has(c))
+    online = Online(vehicle, tuning, columns, model, estimate_bias, flight.path)
+    Y = np.column_stack([flight.channels[c] for c in columns])
+    K = flight.time.size
+    for k in range(K):
+        online.push(float(flight.time[k]), Y[k])
+        if online.phase == "ended":
+            break
+        if progress is not None and k % 200 == 199:
+            progress((k + 1) / K, f"t = {flight.time[k]:.1f} s")
+    return online
+
+
+def idplan_read_order():
+    from .idread import _READ
+    return _READ

@@ -213,6 +213,7 @@ def identify(
                                                  help="Sensor bias states and the altitude's delay state (default: on where the channels make them observable)."),
     tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="Tuning TOML: [noise], [prior.<name>], [process], [bias], [filter]."),
     smooth: bool = typer.Option(False, "--smooth", metavar="", help="Also run an unscented RTS smoother (offline); reported apart."),
+    causal: bool = typer.Option(False, "--causal", metavar="", help="Each step from the readings up to it, as `rocketid live` does (no --start, --end or --smooth)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
@@ -228,7 +229,8 @@ def identify(
         from .stages import identify as stage
 
         with _kernels(quiet, "identify"), Progress("identify", quiet) as progress:
-            result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth)
+            result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth,
+                               causal=causal)
         _identify_summary(quiet, result, output)
 
     _guard(debug, work)
@@ -410,20 +412,25 @@ def campaign(
 
 @app.command(cls=_Command)
 def simulate(
-    output: Path = typer.Option(..., "--output", "-o", metavar="FILE", help="Telemetry Parquet file to write."),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="FILE", help="Telemetry Parquet file to write (needed without --stream)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the bundled small guided rocket)."),
     seed: int = typer.Option(0, "--seed", metavar="N", help="Seed of every random draw (sensor noise, random biases)."),
     rate: Optional[float] = typer.Option(None, "--rate", metavar="HZ", help="Sensor sample rate in Hz (default: the vehicle's, 10 Hz)."),
     truth_scale: Optional[str] = typer.Option(None, "--truth-scale", metavar="SCALES", help="Scale the truth against the table, e.g. cd=1.08,cl=0.92."),
     excitation: Optional[bool] = typer.Option(None, "--excitation/--no-excitation", metavar="", help="Elevator doublets on or off (default: the vehicle's)."),
+    stream: bool = typer.Option(False, "--stream", metavar="", help="Also write the sensor readings as CSV lines in real time, to standard output or --udp (for rocketid live)."),
+    speed: float = typer.Option(1.0, "--speed", metavar="N", help="With --stream: N times real time (default 1)."),
+    udp: Optional[int] = typer.Option(None, "--udp", metavar="PORT", help="With --stream: send each line as a UDP datagram to this port."),
+    host: str = typer.Option("127.0.0.1", "--host", metavar="ADDR", help="With --udp: the address to send to."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
     """Fly a rocket with known aerodynamics and write its telemetry, with the truth beside it.
 
     \b
-    Example:
+    Examples:
       rocketid simulate --seed 3 --rate 50 --truth-scale cd=1.08,cl=0.92 -o flight.parquet
+      rocketid simulate --stream --speed 20 | rocketid live     (the paper's hardware-in-the-loop test)
     """
 
     def work():
@@ -437,14 +444,131 @@ def simulate(
         else:
             v = load_vehicle(vehicle)
             inputs = [input_record(vehicle)] + ([input_record(vehicle.parent / v.aero_table_file)] if v.aero_table_file else [])
+        from .errors import UsageError
+
+        if output is None and not stream:
+            raise UsageError("--output: expected a file to write (or --stream)")
+        if not stream and (udp is not None or speed != 1.0):
+            raise UsageError(f"{'--udp' if udp is not None else '--speed'}: only with --stream")
+        if not speed > 0:
+            raise UsageError(f"--speed: expected a number over 0, got {speed:g}")
+        say_to = sys.stderr if stream and udp is None else sys.stdout  # standard output carries the stream
         with _kernels(quiet, "simulate"), Progress("simulate", quiet) as progress:
-            result = stage.run(output, v, inputs, seed=seed, rate_hz=rate, truth_scale=truth_scale, excitation=excitation,
-                               progress=progress)
+            if output is not None:
+                result = stage.run(output, v, inputs, seed=seed, rate_hz=rate, truth_scale=truth_scale, excitation=excitation,
+                                   progress=progress)
+            else:
+                result = stage.simulate(v, seed=seed, rate_hz=rate, truth_scale=stage.parse_truth_scale(truth_scale),
+                                        excitation=excitation, progress=progress)
         _warn(quiet, result.warnings)
+        if stream:
+            from .stages import streaming
+
+            sent = streaming.stream(result.columns, speed, udp, host)
+            if not quiet:
+                print(f"simulate: streamed {sent} readings at {speed:g} x real time"
+                      + (f" to udp:{host}:{udp}" if udp is not None else ""), file=sys.stderr)
+        if output is None:
+            return
         s = result.summary
-        _say(quiet, f"wrote {output}: {len(result.columns['time'])} samples at {result.metadata['sensors']['rate_hz']:g} Hz, "
-                    f"apogee {s['apogee']:.0f} m at {s['apogee_time']:.1f} s, burnout {s['burnout_time']:.2f} s, "
-                    f"coast {s['coast_duration']:.1f} s, max coast load factor {s['coast_max_load_factor']:.2f} g")
+        if not quiet:
+            print(f"wrote {output}: {len(result.columns['time'])} samples at {result.metadata['sensors']['rate_hz']:g} Hz, "
+                  f"apogee {s['apogee']:.0f} m at {s['apogee_time']:.1f} s, burnout {s['burnout_time']:.2f} s, "
+                  f"coast {s['coast_duration']:.1f} s, max coast load factor {s['coast_max_load_factor']:.2f} g", file=say_to)
+
+    _guard(debug, work)
+
+
+@app.command(cls=_Command)
+def live(
+    follow: Optional[Path] = typer.Option(None, "--follow", metavar="FILE", help="Read a file another program is still writing (default: standard input)."),
+    udp: Optional[int] = typer.Option(None, "--udp", metavar="PORT", help="Read UDP datagrams on this port, one CSV line each."),
+    host: str = typer.Option("127.0.0.1", "--host", metavar="ADDR", help="The address --udp listens on (0.0.0.0: every interface)."),
+    map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map for a logger's own columns (default: the contract's columns)."),
+    vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the bundled sample vehicle, with a note)."),
+    model: str = typer.Option("auto", "--model", metavar="MODEL", help="auto, full, lumped or drag (see identify --help)."),
+    estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias", metavar="", help="Sensor bias and delay states (default: where observable)."),
+    tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="Tuning TOML, as identify takes it."),
+    parquet: Optional[Path] = typer.Option(None, "--parquet", metavar="FILE", help="Also keep every step in this Parquet file (a part beside it each second)."),
+    output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="FILE", help="Write the identification table at the stream's end, as identify --causal does."),
+    idle: Optional[float] = typer.Option(None, "--idle", metavar="S", help="End the stream after S s without a line (default: 10 s with --follow or --udp; standard input ends at its end)."),
+    rate: float = typer.Option(100.0, "--rate", metavar="HZ", help="The stream's expected rate, to size its buffers (default 100 Hz)."),
+    warm_only: bool = typer.Option(False, "--warm", metavar="", help="Load (or compile) the filter's kernels and exit."),
+    quiet: bool = QuietOpt,
+    debug: bool = DebugOpt,
+):
+    """Identify while the rocket flies: a telemetry stream in, one NDJSON line per filter step out.
+
+    Each estimate uses only the readings up to its time. On a terminal a live view shows the
+    estimates instead of the lines. The stream's end (or Ctrl-C) gives the result: exit 0, or
+    1 with the reason.
+
+    \b
+    Examples:
+      rocketid simulate --stream --speed 20 | rocketid live -o id.parquet
+      rocketid live --follow telemetry.csv --map logger.toml --vehicle rocket.toml --parquet steps.parquet
+      rocketid live --udp 5005 --vehicle rocket.toml > steps.ndjson
+    """
+
+    def work():
+        from . import interrupt
+        from .colmap import load_map
+        from .errors import UsageError
+        from .stages import live as stage
+        from .stages.causal import preload
+        from .stages.idtuning import load_tuning
+        from .tables import input_record, refuse_overwrite
+        from .vehicle import default_vehicle, load_vehicle
+
+        with _kernels(quiet, "live", ("identify",)):
+            preload()
+        if warm_only:
+            _say(quiet, "live: the filter's kernels are loaded")
+            return
+        if follow is not None and udp is not None:
+            raise UsageError("--follow and --udp: give one source")
+        refuse_overwrite([output, parquet], [follow, vehicle, tuning, map_file])
+        if vehicle is None:
+            v = default_vehicle()
+            if not quiet:
+                print("live: note: no --vehicle, so the bundled sample vehicle (give your rocket's for its flight)", file=sys.stderr)
+        else:
+            v = load_vehicle(vehicle)
+        cmap = load_map(map_file) if map_file is not None else None
+        tune = load_tuning(tuning)
+        source = str(follow) if follow is not None else (f"udp:{host}:{udp}" if udp is not None else "<stdin>")
+        if follow is not None:
+            lines = stage.lines_follow(follow)
+        elif udp is not None:
+            lines = stage.lines_udp(udp, host)
+        else:
+            lines = stage.lines_stdin()
+        wait = idle if idle is not None else (10.0 if follow is not None or udp is not None else None)
+        view_on = not quiet and sys.stdout.isatty()
+        emit = None if view_on else (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
+        from contextlib import nullcontext
+
+        from .liveview import LiveView
+
+        inputs = ([input_record(vehicle)] if vehicle is not None else []) + ([input_record(tuning)] if tuning else [])
+        with (LiveView(sys.stdout) if view_on else nullcontext()) as view:
+            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, rate)
+            try:
+                session.run(lines)
+            except KeyboardInterrupt:  # the way a UDP or followed stream is ended: the result stands
+                interrupt.clear()
+                if not quiet:
+                    print("live: stopped by Ctrl-C; closing the stream", file=sys.stderr)
+            final, result = session.close(output, inputs)
+        _warn(quiet, result.warnings)
+        lat = final["latency"]
+        if not quiet:
+            print(f"live: {final['lines']} lines, {lat.get('steps', 0)} steps, window {final['window']['start']:.2f} to "
+                  f"{final['window']['end']:.2f} s ({final['model']}); latency p50 {lat.get('p50_ms', float('nan')):.3f} ms, "
+                  f"p99 {lat.get('p99_ms', float('nan')):.3f} ms, max {lat.get('max_ms', float('nan')):.3f} ms; "
+                  f"{final['garbage']} garbage lines, {sum(final.get('passed_over', {}).values())} late or repeated"
+                  + (f"; wrote {output}" if output else "") + (f"; wrote {parquet}" if parquet and final["parquet_rows"] else ""),
+                  file=sys.stderr)
 
     _guard(debug, work)
 

@@ -60,6 +60,12 @@ def restore(previous) -> None:
         sys.unraisablehook = sys.__unraisablehook__
 
 
+def clear() -> None:
+    """Forget a Ctrl-C that was handled as a request (``rocketid live`` ends its stream on one)."""
+    global _requested
+    _requested = False
+
+
 def requested() -> bool:
     return _requested
 

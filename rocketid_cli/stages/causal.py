@@ -50,6 +50,7 @@ LIVE_PAD = 30.0  # s of readings kept on the pad before liftoff
 BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
 IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
+MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
 
 # What the causal mode does where the offline mode looks ahead, by the offline step.
@@ -140,7 +141,7 @@ class Online:
             self._watch_liftoff(t, ax)
         elif self.phase == "boost":
             self.rows.append((t, values))
-            self._watch_burnout(t, ax)
+            return self._watch_burnout(t, ax)
         elif self.phase == "coast":
             return self._coast(t, values, ax)
         return False
@@ -174,7 +175,7 @@ class Online:
         else:
             r["neg"] = None
 
-    def _watch_burnout(self, t, ax):
+    def _watch_burnout(self, t, ax) -> bool:
         r = self._run
         if self.crossing is None and np.isfinite(ax) and t > self.liftoff + 0.1:
             if ax < 0.0:
@@ -184,7 +185,7 @@ class Online:
             else:
                 r["neg"] = None
         if self.crossing is None:
-            return
+            return False
         if self.burnout is None and t >= self.crossing + BURNOUT_CONFIRM:
             tt, a = self._prefix("accel_x")
             self.burnout = events.detect_burnout(tt, a, self.liftoff) or self.crossing
@@ -193,13 +194,13 @@ class Online:
             near = (tt >= self.burnout - BURNOUT_MARGIN) & (tt <= self.burnout) & np.isfinite(h)
             self.h_burnout = float(np.max(h[near])) if near.any() else None
         if self.burnout is None or t < self.burnout + BURNOUT_MARGIN:
-            return
+            return False
         if self.h_burnout is not None and t < self.burnout + TRANSIENT_SEARCH:
             tt, h = self._prefix("altitude")
             recent = (tt >= t - TRANSIENT_MARGIN) & (tt > self.burnout) & np.isfinite(h)
             if recent.any() and np.min(h[recent]) < self.h_burnout - TRANSIENT_DROP:
-                return  # the barometer's burnout transient
-        self._begin(t)
+                return False  # the barometer's burnout transient
+        return self._begin(t)
 
     def _prefix(self, name):
         t = np.fromiter((r[0] for r in self.rows), float, len(self.rows))
@@ -208,7 +209,7 @@ class Online:
 
     # --- the window's plan ----------------------------------------------------------------
 
-    def _begin(self, t):
+    def _begin(self, t) -> bool:
         """Plan the filter from the readings up to ``t``, the window's first (module docstring)."""
         self.start = t
         tt = np.fromiter((r[0] for r in self.rows), float, len(self.rows))
@@ -233,7 +234,7 @@ class Online:
         self.phase = "coast"
         self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
                        + (" and ".join(m.candidate.layout.model for m in self.models)))
-        self._coast(t, vals[-1], vals[-1][self.col["accel_x"]])
+        return self._coast(t, vals[-1], vals[-1][self.col["accel_x"]])
 
     # --- the coast ------------------------------------------------------------------------
 
@@ -250,6 +251,8 @@ class Online:
                     return self._stop(r["ign"], f"the next motor's ignition at {r['ign']:.2f} s", drop_from=r["ign"])
             else:
                 r["ign"] = None
+        if since > MAX_WINDOW:
+            return self._stop(t, f"the window's limit, {MAX_WINDOW:g} s (no small rocket's coast lasts longer)")
         if "velocity" in self.col and since > CHUTE_AFTER_START and values[self.col["velocity"]] < SLOW_SPEED:
             return self._stop(t, f"too slow (under {SLOW_SPEED:g} m/s) at {t:.2f} s")
         z = values[self.zcols] - self.removed
@@ -509,3 +512,19 @@ def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, 
 def idplan_read_order():
     from .idread import _READ
     return _READ
+
+
+def preload() -> None:
+    """Load (or compile) every kernel the causal mode runs before the first reading arrives: a
+    short made-up stream (1 s on the pad, a 2 s boost, a 3 s coast, at 50 Hz) through
+    :class:`Online`, the boost fit and the plan included."""
+    from ..vehicle import default_vehicle
+
+    v = default_vehicle()
+    t = np.arange(0.0, 6.0, 0.02)
+    a = np.where(t < 1.0, G0, np.where(t < 3.0, 60.0, -8.0))
+    speed = np.concatenate([[0.0], np.cumsum((a[1:] - G0 * (t[1:] >= 1.0)) * 0.02)])
+    h = np.concatenate([[0.0], np.cumsum(np.maximum(speed[1:], 0.0) * 0.02 * 0.9)])
+    online = Online(v, {}, ("altitude", "accel_x"), "drag")
+    for k in range(t.size):
+        online.push(float(t[k]), (h[k], a[k]))

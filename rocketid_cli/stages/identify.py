@@ -125,11 +125,38 @@ def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:
                                + " (its elevation and rail steer the start state and the pad biases)")
 
 
+def identify_causal(telemetry_path, vehicle_path=None, model="auto", estimate_bias=None, tuning_path=None,
+                    progress=None) -> tuple[IdentifyResult, list]:
+    """Identify as ``rocketid live`` does, each step from the readings up to it (:mod:`.causal`),
+    from a finished telemetry file; return (result, the vehicle files' input records)."""
+    from . import causal
+
+    if model not in MODELS:
+        raise UsageError(f"--model: expected auto, full, lumped or drag, got {model!r}")
+    flight = idread.read(telemetry_path)
+    vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, flight.meta, telemetry_path)
+    tuning = load_tuning(tuning_path)
+    settings = {"model": model, "estimate_bias": estimate_bias, "causal": True,
+                "vehicle": None if vehicle_path is None else str(vehicle_path),
+                "tuning": None if tuning_path is None else str(tuning_path)}
+    online = causal.run_file(flight, vehicle, tuning, model, estimate_bias, progress)
+    return online.finish(vehicle.to_metadata(), settings), vehicle_inputs
+
+
 def run(telemetry_path, output, vehicle_path=None, model="auto", start=None, end=None, estimate_bias=None, tuning_path=None,
-        progress=None, smooth=False) -> IdentifyResult:
-    """Identify and write the identification table to ``output`` (atomically)."""
+        progress=None, smooth=False, causal=False) -> IdentifyResult:
+    """Identify and write the identification table to ``output`` (atomically); ``causal``: as
+    :func:`identify_causal` does."""
     refuse_overwrite([output], [telemetry_path, vehicle_path, tuning_path])
-    result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path, progress, smooth)
+    if causal:
+        for name, given in (("--start", start is not None), ("--end", end is not None), ("--smooth", smooth)):
+            if given:
+                raise UsageError(f"{name}: not with --causal, which finds the window as the readings arrive and looks at "
+                                 "no later reading")
+        result, vehicle_inputs = identify_causal(telemetry_path, vehicle_path, model, estimate_bias, tuning_path, progress)
+    else:
+        result, vehicle_inputs = identify(telemetry_path, vehicle_path, model, start, end, estimate_bias, tuning_path,
+                                          progress, smooth)
     inputs = [input_record(telemetry_path)] + vehicle_inputs + ([input_record(tuning_path)] if tuning_path else [])
     write_table(output, result.columns, "identification", "identify", result.settings, inputs, result.metadata)
     return result

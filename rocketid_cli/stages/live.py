@@ -1,0 +1,442 @@
+"""``rocketid live``: causal identification of a telemetry stream as it arrives (:mod:`.causal`).
+
+The stream is CSV lines: a header naming the columns, then one reading per line, in the
+contract's columns (SI) or in a logger's own through a column map (as ``ingest`` takes them).
+It comes from standard input, from a file another program is still writing (``follow``), or
+from UDP datagrams of one or more lines each. A line that does not parse is counted and passed
+over; a header line repeated later (a sender that repeats it for a receiver that joins late) is
+passed over too. A reading out of its channel's physical range is taken as missing.
+
+Each filter step is one NDJSON line (``kind`` "step"), each event (liftoff, burnout, the
+window's start and end) one line of ``kind`` "event", and the stream's end one line of
+``kind`` "final" with the result, the counts and the latency figures. ``--parquet`` keeps the
+steps in a table: each second's rows go to a part file beside it as they come (so a crash
+loses at most the last second) and the parts are joined into the one file at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import select
+import shutil
+import socket
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..colmap import ColumnMap
+from ..core import atmosphere
+from ..errors import InputError, RocketidError, UsageError, WorkFailed
+from . import causal
+from .idread import _READ
+from .ingest import RANGES
+
+DELIMITERS = (",", "\t", ";")
+FLUSH_EVERY = 1.0  # s between the Parquet parts
+LATENCY_BIN = 1e-6  # s: the latency histogram's resolution
+LATENCY_BINS = 200_000  # up to 0.2 s; slower steps count in the last bin (and the max)
+
+
+# --- lines into readings ----------------------------------------------------------------------
+
+def _split(line: str, delimiter: str | None) -> list:
+    return [f.strip() for f in (line.split(delimiter) if delimiter else line.split())]
+
+
+def _number(field: str) -> float:
+    if field == "" or field.lower() in ("nan", "na", "null"):
+        return math.nan
+    return float(field)
+
+
+class LineParser:
+    """Readings from CSV lines, given the header line and an optional column map."""
+
+    def __init__(self, header: str, cmap: ColumnMap | None, source: str):
+        self.source = source
+        self.delimiter = next((d for d in DELIMITERS if d in header), None)
+        names = _split(header.lstrip("#").strip(), self.delimiter)
+        self.header = names
+        index = {n: i for i, n in enumerate(names)}
+        self.width = len(names)
+        self.pressure = False
+        self.p_ref = None
+        self.p_first = []
+        if cmap is None:
+            unknown = [n for n in names if n != "time" and n not in _READ]
+            if "time" not in index or unknown:
+                what = f"unknown columns {', '.join(unknown[:5])}" if unknown else "no time column"
+                raise UsageError(f"{source}: the header has {what}; give --map for a logger's own columns, or name them "
+                                 f"as the contract does ({', '.join(('time',) + _READ)})")
+            self.specs = {n: ((index[n],), (1.0,), 1.0, 1.0, 0.0) for n in names if n == "time" or n in _READ}
+        else:
+            self.specs = {}
+            for canonical, spec in cmap.columns.items():
+                if spec.time is not None:
+                    raise UsageError(f"{cmap.source}: [columns.{canonical}] has a time base of its own; live takes one "
+                                     "reading per line, so every channel must share the line's time")
+                missing = [n for n in spec.names if n not in index]
+                if missing:
+                    if canonical in ("time", "altitude"):
+                        raise UsageError(f"{source}: the header has no column '{missing[0]}', which the map's "
+                                         f"[columns.{canonical}] names (the header is: {', '.join(names[:12])})")
+                    continue  # an optional channel this stream does not carry
+                idx = tuple(index[n] for n in spec.names)
+                self.specs[canonical] = (idx, spec.weights, spec.factor, spec.scale, spec.offset)
+                self.pressure = self.pressure or (canonical == "altitude" and spec.pressure)
+        self.channels = tuple(c for c in _READ if c in self.specs)
+        self.out_of_range = dict.fromkeys(self.channels, 0)
+
+    def is_header(self, line: str) -> bool:
+        return _split(line.lstrip("#").strip(), self.delimiter) == self.header
+
+    def parse(self, line: str):
+        """Return (time s, values in :attr:`channels` order), or None for a line that does not parse."""
+        fields = _split(line, self.delimiter)
+        if len(fields) != self.width:
+            return None
+        try:
+            out = {}
+            for name, (idx, weights, factor, scale, offset) in self.specs.items():
+                raw = sum(w * _number(fields[i]) for i, w in zip(idx, weights))
+                out[name] = factor * (scale * raw + offset)
+        except ValueError:
+            return None
+        t = out["time"]
+        if not math.isfinite(t):
+            return None
+        if self.pressure:  # an altitude from pressure: against the stream's first second, the pad's
+            p = out["altitude"]
+            if self.p_ref is None:
+                self.p_first.append((t, p))
+                if t - self.p_first[0][0] >= 1.0:
+                    self.p_ref = float(np.nanmedian([q for _, q in self.p_first]))
+                p_ref = float(np.nanmedian([q for _, q in self.p_first]))
+            else:
+                p_ref = self.p_ref
+            out["altitude"] = float(atmosphere.pressure_altitude(p) - atmosphere.pressure_altitude(p_ref))
+        values = np.empty(len(self.channels))
+        for j, c in enumerate(self.channels):
+            v = out[c]
+            lo, hi = RANGES[c]
+            if math.isfinite(v) and not lo <= v <= hi:
+                self.out_of_range[c] += 1
+                v = math.nan
+            values[j] = v
+        return t, values
+
+
+# --- sources ----------------------------------------------------------------------------------
+
+def lines_stdin(stream=None):
+    """Yield the lines of standard input as they arrive; None where nothing came for 0.2 s."""
+    stream = stream or sys.stdin
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield from stream
+        return
+    buf = b""
+    while True:
+        ready, _, _ = select.select([fd], [], [], 0.2)
+        if not ready:
+            yield None
+            continue
+        chunk = os.read(fd, 65536)
+        if not chunk:
+            if buf:
+                yield buf.decode("utf-8", "replace")
+            return
+        buf += chunk
+        *lines, buf = buf.split(b"\n")
+        for raw in lines:
+            yield raw.decode("utf-8", "replace")
+
+
+def lines_follow(path: Path):
+    """Yield the lines of a file another program is still writing; None while none is new."""
+    try:
+        f = open(path, "rb")
+    except OSError as exc:
+        raise InputError(f"cannot read it ({exc.strerror})", file=path) from None
+    with f:
+        buf = b""
+        while True:
+            chunk = f.read(65536)
+            if not chunk:
+                yield None
+                time.sleep(0.02)
+                continue
+            buf += chunk
+            *lines, buf = buf.split(b"\n")
+            for raw in lines:
+                yield raw.decode("utf-8", "replace")
+
+
+def lines_udp(port: int, host: str = "127.0.0.1"):
+    """Yield the lines of the UDP datagrams on ``port``; None where none came for 0.2 s."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        raise UsageError(f"--udp {port}: cannot listen on {host}:{port} ({exc.strerror})") from None
+    sock.settimeout(0.2)
+    with sock:
+        while True:
+            try:
+                data, _ = sock.recvfrom(65536)
+            except socket.timeout:
+                yield None
+                continue
+            for raw in data.split(b"\n"):
+                if raw.strip():
+                    yield raw.decode("utf-8", "replace")
+
+
+# --- outputs ----------------------------------------------------------------------------------
+
+class PartsWriter:
+    """Step rows into a Parquet file: a part file beside it each FLUSH_EVERY s, joined at :meth:`close`."""
+
+    def __init__(self, path: Path, columns: list):
+        self.path = Path(path)
+        self.parts = self.path.with_name(self.path.name + ".parts")
+        if self.parts.exists():
+            raise UsageError(f"--parquet: {self.parts} exists (the parts of an earlier stream that did not finish); move it "
+                             "away or join it first")
+        self.columns = columns
+        self.rows = []
+        self.n = 0
+        self.last = time.monotonic()
+
+    def add(self, row: dict) -> None:
+        self.rows.append(row)
+        if time.monotonic() - self.last >= FLUSH_EVERY:
+            self.flush()
+
+    def flush(self) -> None:
+        self.last = time.monotonic()
+        if not self.rows:
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        self.parts.mkdir(parents=True, exist_ok=True)
+        table = pa.table({c: [r.get(c) for r in self.rows] for c in self.columns})
+        tmp = self.parts / f".part-{self.n:06d}.tmp"
+        pq.write_table(table, tmp)
+        os.replace(tmp, self.parts / f"part-{self.n:06d}.parquet")
+        self.n += 1
+        self.rows = []
+
+    def close(self) -> int:
+        """Join the parts into the file; return the rows written."""
+        import pyarrow.parquet as pq
+
+        self.flush()
+        if self.n == 0:
+            return 0
+        files = sorted(self.parts.glob("part-*.parquet"))
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        rows = 0
+        writer = None
+        try:
+            for f in files:
+                table = pq.read_table(f)
+                if writer is None:
+                    writer = pq.ParquetWriter(tmp, table.schema)
+                writer.write_table(table)
+                rows += table.num_rows
+        finally:
+            if writer is not None:
+                writer.close()
+        os.replace(tmp, self.path)
+        shutil.rmtree(self.parts)
+        return rows
+
+
+class Latency:
+    """Per-step latency (reading arrived -> its line written) as a histogram: constant memory."""
+
+    def __init__(self):
+        self.counts = np.zeros(LATENCY_BINS, dtype=np.int64)
+        self.max = 0.0
+        self.n = 0
+
+    def add(self, seconds: float) -> None:
+        self.counts[min(int(seconds / LATENCY_BIN), LATENCY_BINS - 1)] += 1
+        self.max = max(self.max, seconds)
+        self.n += 1
+
+    def figures(self) -> dict:
+        if self.n == 0:
+            return {"steps": 0}
+        c = np.cumsum(self.counts)
+        q = lambda f: float((np.searchsorted(c, f * self.n) + 1) * LATENCY_BIN)  # noqa: E731
+        return {"steps": self.n, "p50_ms": 1e3 * q(0.5), "p99_ms": 1e3 * q(0.99), "max_ms": 1e3 * self.max}
+
+
+def _json_default(v):
+    if isinstance(v, (np.floating, float)):
+        return None if not math.isfinite(v) else float(v)
+    if isinstance(v, np.integer):
+        return int(v)
+    raise TypeError(type(v))
+
+
+def _clean(obj):
+    """NaN and inf as JSON null."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    return obj
+
+
+# --- the loop ---------------------------------------------------------------------------------
+
+class Session:
+    """One stream through :class:`.causal.Online` (module docstring)."""
+
+    def __init__(self, vehicle, tuning, cmap, model="auto", estimate_bias=None, source="<stdin>", parquet=None,
+                 emit=None, view=None, idle=None, rate=100.0):
+        self.vehicle, self.tuning, self.cmap = vehicle, tuning, cmap
+        self.model, self.estimate_bias, self.source = model, estimate_bias, source
+        self.parquet_path = parquet
+        self.emit = emit  # callable(str line) or None
+        self.view = view  # callable(record dict) or None
+        self.idle = idle
+        self.rate = rate
+        self.parser = None
+        self.online = None
+        self.writer = None
+        self.garbage = 0
+        self.headers = 0
+        self.lines = 0
+        self.latency = Latency()
+        self.events_sent = 0
+        self.error = None
+
+    def _write(self, obj):
+        if self.emit is not None:
+            self.emit(json.dumps(_clean(obj), default=_json_default, separators=(",", ":")))
+
+    def _start(self, header: str):
+        self.parser = LineParser(header, self.cmap, self.source)
+        self.online = causal.Online(self.vehicle, self.tuning, self.parser.channels, self.model, self.estimate_bias,
+                                    self.source, history=True, rate=self.rate)
+
+    def feed(self, line: str, arrived: float) -> None:
+        """Take one line that arrived at ``arrived`` (time.perf_counter())."""
+        self.lines += 1
+        line = line.strip()
+        if not line:
+            return
+        if self.parser is None:
+            self._start(line)
+            return
+        if self.parser.is_header(line):
+            self.headers += 1
+            return
+        if line.startswith("#"):
+            return
+        parsed = self.parser.parse(line)
+        if parsed is None:
+            self.garbage += 1
+            return
+        online = self.online
+        stepped = online.push(*parsed)
+        self._events()
+        if stepped:
+            rec = online.record()
+            rec["kind"] = "step"
+            self._row(rec)
+            self._write(rec)
+            if self.view is not None:
+                self.view(rec)
+            self.latency.add(time.perf_counter() - arrived)
+
+    def _events(self):
+        for t, text in self.online.events[self.events_sent:]:
+            self._write({"kind": "event", "time": t, "phase": self.online.phase, "event": text})
+            if self.view is not None:
+                self.view({"kind": "event", "time": t, "phase": self.online.phase, "event": text})
+        self.events_sent = len(self.online.events)
+
+    def _row(self, rec):
+        if self.parquet_path is None:
+            return
+        if self.writer is None:
+            names = []
+            for m in self.online.models:
+                names += [p for p in m.candidate.layout.extras if p not in names]
+            cols = ["time", "model"] + [c for p in names for c in (p, f"{p}_std")] + ["cl", "cd", "cm", "mach", "speed",
+                                                                                    "altitude", "nis", "channels"]
+            self.writer = PartsWriter(self.parquet_path, cols)
+        row = {"time": rec["time"], "model": rec["model"], "cl": rec["cl"], "cd": rec["cd"], "cm": rec["cm"],
+               "mach": rec["mach"], "speed": rec["speed"], "altitude": rec["altitude"], "nis": rec["nis"],
+               "channels": ",".join(rec["channels"])}
+        for p, (v, s) in rec["parameters"].items():
+            row[p], row[f"{p}_std"] = v, s
+        self.writer.add(row)
+
+    def run(self, lines) -> None:
+        """Feed every line of ``lines`` (None: nothing new yet) until the stream ends, or has
+        been idle for ``idle`` s."""
+        quiet_since = time.monotonic()
+        for line in lines:
+            if line is None:
+                if self.idle is not None and time.monotonic() - quiet_since > self.idle:
+                    return
+                if self.writer is not None and time.monotonic() - self.writer.last >= FLUSH_EVERY:
+                    self.writer.flush()
+                continue
+            quiet_since = time.monotonic()
+            try:
+                self.feed(line, time.perf_counter())
+            except WorkFailed as exc:  # a divergence: the stream's result is that
+                self.error = exc
+                self._events()
+                return
+
+    def close(self, table=None, inputs=()):
+        """Close the outputs and identify over the window seen, as ``identify --causal`` does
+        (its table to ``table``, where given); return (the final record, the IdentifyResult).
+        Raises WorkFailed where no result stands; the final record says why first."""
+        rows = self.writer.close() if self.writer is not None else 0
+        final = {"kind": "final", "lines": self.lines, "garbage": self.garbage, "repeated_headers": self.headers,
+                 "latency": self.latency.figures(), "parquet_rows": rows}
+        if self.online is not None:
+            final["passed_over"] = dict(self.online.dropped)
+            final["out_of_range"] = self.parser.out_of_range
+            final["phase"] = self.online.phase
+        try:
+            if self.parser is None:
+                raise WorkFailed(f"{self.source}: the stream held no lines (no header); nothing identified")
+            if self.error is not None:
+                raise self.error
+            settings = {"model": self.model, "estimate_bias": self.estimate_bias, "causal": True, "live": True}
+            result = self.online.finish(self.vehicle.to_metadata(), settings)
+        except WorkFailed as exc:
+            final["error"] = exc.detail
+            self._write(final)
+            raise
+        meta = result.metadata
+        final["model"] = meta["model"]
+        final["window"] = meta["window"]
+        final["parameters"] = {p: [v["value"], v["std"]] for p, v in meta["parameters"].items()}
+        final["loaded_drag"] = meta.get("loaded_drag")
+        final["warnings"] = result.warnings
+        if table is not None:
+            from ..tables import write_table
+
+            write_table(table, result.columns, "identification", "live", settings, list(inputs), meta)
+        self._write(final)
+        return final, result

@@ -338,6 +338,7 @@ def run(
     end: Optional[float] = typer.Option(None, "--end", metavar="S", help="identify's window end, s (default: the end of useful data)."),
     tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="identify's tuning TOML (see identify --help)."),
     jobs: Optional[int] = typer.Option(None, "--jobs", metavar="N", help="Parallel flights (default: one per core)."),
+    causal: bool = typer.Option(False, "--causal", metavar="", help="identify as `rocketid live` does, each step from the readings up to it (no --start or --end)."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
 ):
@@ -354,7 +355,7 @@ def run(
         from .stages import run as stage
 
         paths = stage.expand(logs) if logs else [stage.sample_log()]
-        options = {"model": model, "start": start, "end": end, "tuning_path": tuning}
+        options = {"model": model, "start": start, "end": end, "tuning_path": tuning, "causal": causal}
         if len(paths) == 1:
             with _kernels(quiet, "run", ("identify",)), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)

@@ -227,9 +227,10 @@ def run(layout, airframe, t, Z, channels, elevator, mass, x0, P0, Q_rate, R_diag
     return finish(status, value, why, t, out, carry, channels, settings, keep_covariance)
 
 
-def setup(layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling=None):
+def setup(layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling=None, R_start=None):
     """Return the compiled loop's records but the readings and outputs: (LoopConfig, Noise,
-    Carry, the model's record, the channels' record), as :func:`run` takes its arguments."""
+    Carry, the model's record, the channels' record), as :func:`run` takes its arguments.
+    ``R_start`` (m,): the variances the adapted noise starts from (default: R_diag, its floor)."""
     m = len(channels)
     n = layout.n
     w = ukf.weights(n, settings.alpha, settings.beta, settings.kappa)
@@ -247,8 +248,9 @@ def setup(layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceilin
     # Särkkä and Nummenmaa start it): the first innovations, where the model's error shows
     # most, move it at once; it then settles to a forgetting time's worth of readings.
     a0 = 1.0
+    start = f64(R_diag) if R_start is None else np.maximum(f64(R_start), f64(R_diag))
     carry = Carry(np.array(x0, dtype=float), np.array(P0, dtype=float), np.full(m, np.nan), np.array([0.0, 0.0, np.nan, 0.0]),
-                  np.full(m, a0), a0 * f64(R_diag), np.full(m, np.nan), np.full(m, np.nan))
+                  np.full(m, a0), a0 * start, np.full(m, np.nan), np.full(m, np.nan))
     return cfg, noise, carry, idmodels.model_record(layout, airframe), idmodels.channel_record(layout, channels)
 
 

@@ -23,13 +23,13 @@ class Stepper:
     """The filter over readings that arrive one step at a time (module docstring).
 
     Arguments as :func:`.filter.run`'s; ``rate`` (Hz) sizes a fixed buffer so that its half
-    spans well over the divergence watch's window."""
+    spans well over the divergence watch's window; ``R_start`` as :func:`.filter.setup`'s."""
 
     def __init__(self, layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling=None, history=True,
-                 rate=100.0):
+                 rate=100.0, R_start=None):
         self.layout, self.channels, self.settings = layout, list(channels), settings
         self.cfg, self.noise, self.carry, self.model, self.reads = ukf_filter.setup(
-            layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling)
+            layout, airframe, channels, x0, P0, Q_rate, R_diag, settings, R_ceiling, R_start)
         self.m, self.n = len(channels), layout.n
         self.history = history
         span = settings.nis_window + settings.divergence_time

@@ -34,7 +34,7 @@ import numpy as np
 from ..core import events, idmodels
 from ..core.atmosphere import G0, isa
 from ..core.rules import (BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
-                          CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
+                          CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
                           NOISE_FLOOR, SLOW_SPEED, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
 from ..core.initial import initial_state
 from ..core.stats import mad_noise
@@ -50,6 +50,7 @@ LIVE_PAD = 30.0  # s of readings kept on the pad before liftoff
 BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
 IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
+ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
 
@@ -217,13 +218,15 @@ class Online:
         channels = {c: vals[:, i] for c, i in self.col.items() if np.isfinite(vals[:, i]).any()}
         meta = {"liftoff_time": self.liftoff, "burnout_time": self.burnout}
         prefix = Flight(self.source, tt, channels, meta)
-        self.plan, candidates = causal_plan(prefix, self.vehicle, self.tuning, self.options, t, self.burnout)
+        self.plan, candidates, R_start = causal_plan(prefix, self.vehicle, self.tuning, self.options, t, self.burnout)
+        self.quanta = {c: idguards.quantum(y) for c, y in channels.items() if c in ("accel_x", "accel_y", "pitch_rate")}
         self.rows.clear()
         plan = self.plan
         R_ceiling = np.array([NOISE_CEILING[c] ** 2 for c in plan.channels])
         for cand in candidates:
             stepper = Stepper(cand.layout, plan.airframe, plan.channels, cand.x0, np.diag(cand.sig0**2),
-                              np.diag(np.square(cand.q)), plan.R_diag, plan.settings, R_ceiling, self.history, self.rate)
+                              np.diag(np.square(cand.q)), plan.R_diag, plan.settings, R_ceiling, self.history, self.rate,
+                              R_start)
             self.models.append(_Model(cand, stepper))
         self.mass_col = self.col.get("mass")
         self.elevator_col = self.col.get("elevator")
@@ -231,6 +234,7 @@ class Online:
         self.removed = np.array([plan.biases[c].value if c in plan.biases and plan.biases[c].treatment == REMOVED else 0.0
                                  for c in plan.channels])
         self.zcols = [self.col[c] for c in plan.channels]
+        self.last_accel, self.to_apogee = t, False
         self.phase = "coast"
         self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
                        + (" and ".join(m.candidate.layout.model for m in self.models)))
@@ -251,6 +255,17 @@ class Online:
                     return self._stop(r["ign"], f"the next motor's ignition at {r['ign']:.2f} s", drop_from=r["ign"])
             else:
                 r["ign"] = None
+        if np.isfinite(ax):
+            self.last_accel = t
+        elif not self.to_apogee and t - self.last_accel >= ACCEL_SILENT and np.isfinite(values[self.col["altitude"]]):
+            # the logger stopped the accelerometer (its recovery state) while the barometer goes on
+            if self.last_accel >= self.start + MIN_WINDOW:
+                return self._stop(self.last_accel, f"the last accel_x reading at {self.last_accel:.2f} s",
+                                  drop_from=self.last_accel + 1e-9)
+            self.to_apogee = True
+            self._event(t, f"no accel_x reading since {self.last_accel:.2f} s: the altitude alone, to the apogee")
+        if self.to_apogee and self.steps and self.climb_rate() < 0.0:
+            return self._stop(t, f"the apogee, at {t:.2f} s (the accelerometer stopped at {self.last_accel:.2f} s)")
         if since > MAX_WINDOW:
             return self._stop(t, f"the window's limit, {MAX_WINDOW:g} s (no small rocket's coast lasts longer)")
         if "velocity" in self.col and since > CHUTE_AFTER_START and values[self.col["velocity"]] < SLOW_SPEED:
@@ -396,7 +411,7 @@ class Online:
             out.warnings.append(f"{self.dropped['late']} late and {self.dropped['duplicate']} repeated readings were passed over")
         meta["causal"] = {"mode": "causal: each step's estimate uses only the readings up to its time", "lag_s": 0.0,
                           "choices": CAUSAL, "events": [[a, b] for a, b in self.events], "readings_passed_over": self.dropped}
-        idguards.check(plan, out)
+        idguards.check(plan, out, self.quanta)
         return out
 
 
@@ -405,10 +420,11 @@ def _replace_plan(plan, **changes):
     return replace(plan, **changes)
 
 
-def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list]:
+def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list, np.ndarray]:
     """The plan at the window's first reading, ``start`` (s), from the readings up to it
     (``prefix``, a :class:`.idread.Flight` with the liftoff and burnout in its meta); return
-    (the Plan, its candidates). Plan's arrays hold the first reading; the window's end is open."""
+    (the Plan, its candidates, the variances the adapted noise starts from). Plan's arrays
+    hold the first reading; the window's end is open."""
     t = prefix.time
     has = {c: prefix.has(c) for c in MEASURED + ("elevator", "mass")}
     if options.model in ("full", "lumped"):
@@ -429,15 +445,23 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     channels = tuple(c for c in MEASURED if has[c] and (not drag or c in ("accel_x", "altitude", "velocity")))
     liftoff = prefix.meta["liftoff_time"]
     pad = t < liftoff
-    noise = {}
+    noise, r_start = {}, []
     for c in channels:
+        y = prefix.channels[c]
+        # the adapted noise starts from the coast's readings so far (since burnout, else the
+        # last second): a sensor in flight reads its vibration too
+        coast = t > burnout if np.isfinite(y[t > burnout]).sum() >= 10 else t >= start - 1.0
+        flying = idplan._estimated_noise(c, t[coast], y[coast])
         if c in tuning.get("noise", {}):
             noise[c] = Noise(float(tuning["noise"][c]), UNITS[c], "tuning")
-            continue
-        y = prefix.channels[c]
-        sel = pad if np.isfinite(y[pad]).sum() >= 10 else (t >= start - 1.0)  # the pad, else the last second
-        src = "estimated from the pad's readings" if sel is pad else "estimated from the last second before the window"
-        noise[c] = Noise(idplan._estimated_noise(c, t[sel], y[sel]), UNITS[c], src)
+        elif np.isfinite(y[pad]).sum() >= 10:
+            # its floor is the sensor's own noise, at rest on the pad
+            noise[c] = Noise(idplan._estimated_noise(c, t[pad], y[pad]), UNITS[c],
+                             f"estimated from the pad's readings (the adapted noise starts at {flying:.3g} {UNITS[c]}, from "
+                             "the readings since burnout)")
+        else:
+            noise[c] = Noise(flying, UNITS[c], "estimated from the readings since burnout")
+        r_start.append(max(flying, noise[c].sigma) ** 2)
     biases = idplan._biases(prefix, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     biases = {c: Bias(STATE, b.value, b.std, b.source) if b.treatment == FIRST_PASS else b for c, b in biases.items()}
     window = Window(start, np.inf, f"start {BURNOUT_MARGIN:g} s or more after burnout at {burnout:.2f} s (decided at "
@@ -491,7 +515,7 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     plan = Plan(prefix.path, window, choice, channels, noise, biases, delays, boost, None, tuple(candidates), settings,
                 airframe, one, np.full((1, len(channels)), np.nan), np.zeros(1), np.full(1, vehicle.mass), None,
                 elevator_record, 0.0, speed_from, tuple(warnings), options, vehicle.launch_given)
-    return plan, candidates
+    return plan, candidates, np.array(r_start)
 
 
 def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, progress=None) -> Online:

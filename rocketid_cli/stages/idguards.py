@@ -21,9 +21,10 @@ from .idresult import loaded_rows
 _UNITS = {"accel_x": "m/s²", "accel_y": "m/s²", "pitch_rate": "rad/s"}
 
 
-def check(plan, result) -> None:
+def check(plan, result, quanta=None) -> None:
     """Raise WorkFailed if the identification ``result`` (an IdentifyResult of ``plan``) is one
-    an engineer would reject (module docstring)."""
+    an engineer would reject (module docstring). ``quanta``: channel -> a resolution found in
+    readings outside the window (the causal mode's, from the pad and the boost)."""
     cols, meta = result.columns, result.metadata
     _check_drag(plan, cols)
     cd0 = meta["parameters"].get("cd0")
@@ -37,7 +38,7 @@ def check(plan, result) -> None:
         limit = BIAS_LIMIT.get(ch)
         if limit is not None and ch in plan.channels:
             # a coarse sensor's offset is a step or two of its resolution
-            limit = max(limit, 2.0 * quantum(plan.Z[:, plan.channels.index(ch)]))
+            limit = max(limit, 2.0 * quantum(plan.Z[:, plan.channels.index(ch)]), 2.0 * (quanta or {}).get(ch, 0.0))
         if limit is not None and abs(b["value"]) > limit:
             hint = ""
             if ch == "accel_x" and plan.boost is not None and not plan.launch_given and "pitch" not in plan.channels:

@@ -52,14 +52,14 @@ NOT_MET = {
 }
 
 
-def _identify(folder, rate, doublets, faulty, gusts=True, tuning=None):
+def _identify(folder, rate, doublets, faulty, gusts=True, tuning=None, extra=()):
     log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty, gusts=gusts)
     (folder / "log.csv").write_text(log)
     (folder / "map.toml").write_text(colmap)
     (folder / "vehicle.toml").write_text(vehicle)
     cmd = [sys.executable, "-m", "rocketid_cli"]
     for args in (["ingest", "log.csv", "--map", "map.toml", "--vehicle", "vehicle.toml", "--output", "tel.parquet"],
-                 ["identify", "tel.parquet", "--output", "id.parquet"] + (["--tuning", str(tuning)] if tuning else [])):
+                 ["identify", "tel.parquet", "--output", "id.parquet", *extra] + (["--tuning", str(tuning)] if tuning else [])):
         done = subprocess.run(cmd + args + ["--quiet"], cwd=folder, capture_output=True, text=True)
         if done.returncode:
             return {"exit": done.returncode, "stderr": done.stderr}

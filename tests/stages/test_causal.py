@@ -1,0 +1,111 @@
+"""The causal mode (rocketid live, identify --causal): the filter one reading at a time gives the
+offline loop's numbers, and each step's estimate is what a run over the log cut at that step
+gives, so nothing after a step reaches it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rocketid_cli.core import filter as ukf_filter, stepper as stepper_mod
+from rocketid_cli.core.rules import NOISE_CEILING
+from rocketid_cli.errors import WorkFailed
+from rocketid_cli.stages import causal, idplan
+from rocketid_cli.stages.idread import _READ, Flight
+from rocketid_cli.vehicle import default_vehicle
+
+
+def _flight(sim, upto=None):
+    cols = sim.columns
+    k = slice(None, upto)
+    channels = {c: np.asarray(cols[c], dtype=float)[k] for c in _READ if c in cols}
+    return Flight("flight.parquet", np.asarray(cols["time"], dtype=float)[k], channels, {})
+
+
+def _plan_and_candidate(sim):
+    flight = _flight(sim)
+    flight = Flight(flight.path, flight.time, flight.channels, {k: sim.metadata[k] for k in ("liftoff_time", "burnout_time")})
+    plan = idplan.plan(flight, default_vehicle(), {}, idplan.Options(model="full"))
+    return plan, plan.candidates[0]
+
+
+@pytest.mark.parametrize("history", [True, False])
+def test_the_stepper_gives_the_offline_loop_to_the_bit(default_flight, monkeypatch, history):
+    plan, cand = _plan_and_candidate(default_flight)
+    R_ceiling = np.array([NOISE_CEILING[c] ** 2 for c in plan.channels])
+    args = (cand.layout, plan.airframe)
+    ref = ukf_filter.run(*args, plan.t, plan.Z, list(plan.channels), plan.elevator, plan.mass, cand.x0,
+                         np.diag(cand.sig0**2), np.diag(np.square(cand.q)), plan.R_diag, plan.settings,
+                         manoeuvre=plan.moved, R_ceiling=R_ceiling)
+    # a small buffer, so that it grows (history) or wraps (fixed size) several times
+    monkeypatch.setattr(stepper_mod, "MIN_CAPACITY", 64)
+    s = stepper_mod.Stepper(*args, plan.channels, cand.x0, np.diag(cand.sig0**2), np.diag(np.square(cand.q)), plan.R_diag,
+                            plan.settings, R_ceiling, history=history, rate=1.0)
+    moved = np.zeros(plan.t.size, dtype=bool) if plan.moved is None else plan.moved
+    for k in range(plan.t.size):
+        assert s.step(plan.t[k], plan.Z[k], plan.elevator[k], plan.mass[k], moved[k]) == 0
+        assert np.array_equal(s.x, ref.x[k]), k
+        assert np.array_equal(s.std, ref.std[k]), k
+    if history:
+        got = s.result()
+        assert np.array_equal(got.innovations, ref.innovations, equal_nan=True)
+        assert np.array_equal(got.P_final, ref.P_final)
+        assert got.rejected == ref.rejected
+
+
+@pytest.fixture(scope="module")
+def full_run(default_flight):
+    online = causal.run_file(_flight(default_flight), default_vehicle(), {})
+    m = online.pick()
+    k = m.stepper.k
+    return online, m.stepper.readings.t[:k].copy(), m.stepper.out.x[:k].copy()
+
+
+def test_each_step_is_what_a_log_cut_there_gives(default_flight, full_run):
+    # The truncation test rocketid live is held to: the estimate at step k uses readings up to
+    # k and no later one. Cut points before the window, at its first step and through it.
+    online, t, x = full_run
+    time = np.asarray(default_flight.columns["time"], dtype=float)
+    cuts = [int(np.searchsorted(time, online.start)) + d for d in (0, 1, 7)]
+    cuts += [int(np.searchsorted(time, v)) for v in np.linspace(online.start + 2.0, t[-1], 6)]
+    for cut in cuts:
+        part = causal.run_file(_flight(default_flight, cut + 1), default_vehicle(), {})
+        got = part.pick()
+        at = int(np.searchsorted(t, time[cut]))
+        assert got.stepper.readings.t[got.stepper.k - 1] == t[at]
+        # auto may give the other model at a cut (the side-by-side choice so far): the same
+        # model's states are compared, and the models given agree where both have run alike
+        same = next(m for m in part.models if m.candidate.layout.model == online.pick().candidate.layout.model)
+        np.testing.assert_allclose(same.stepper.x, x[at], rtol=1e-9, atol=1e-12)
+
+
+def test_a_log_cut_on_the_pad_says_why_nothing_was_identified(default_flight):
+    part = causal.run_file(_flight(default_flight, 10), default_vehicle(), {})
+    assert part.phase == "pad"
+    with pytest.raises(WorkFailed, match="no liftoff was seen"):
+        part.finish({}, {})
+
+
+def test_the_causal_window_and_its_choices_are_recorded(default_flight, full_run):
+    online = full_run[0]
+    result = online.finish(default_vehicle().to_metadata(), {})
+    meta = result.metadata
+    assert meta["causal"]["lag_s"] == 0.0
+    assert set(meta["causal"]["choices"]) >= {"window", "model", "measurement_noise", "initial_state"}
+    # the window starts once the burnout is decided, within a second or so of the offline start
+    assert default_flight.metadata["burnout_time"] + 0.5 <= meta["window"]["start"] <= default_flight.metadata["burnout_time"] + 1.6
+    events = [e for _, e in meta["causal"]["events"]]
+    assert events[0].startswith("liftoff at") and any(e.startswith("burnout at") for e in events)
+
+
+def test_readings_that_come_late_or_twice_are_counted_and_passed_over():
+    online = causal.Online(default_vehicle(), {}, ("altitude", "accel_x"))
+    assert not online.push(1.0, (0.0, 9.8))
+    assert not online.push(1.0, (0.0, 9.8))
+    assert not online.push(0.5, (0.0, 9.8))
+    assert online.dropped == {"late": 1, "duplicate": 1}
+
+
+def test_a_stream_without_an_axial_accelerometer_is_refused_with_the_reason():
+    with pytest.raises(Exception, match="no accel_x column"):
+        causal.Online(default_vehicle(), {}, ("altitude",))

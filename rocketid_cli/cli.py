@@ -529,10 +529,11 @@ def live(
         if follow is not None and udp is not None:
             raise UsageError("--follow and --udp: give one source")
         refuse_overwrite([output, parquet], [follow, vehicle, tuning, map_file])
+        note = None
         if vehicle is None:
             v = default_vehicle()
-            if not quiet:
-                print("live: note: no --vehicle, so the bundled sample vehicle (give your rocket's for its flight)", file=sys.stderr)
+            if not quiet:  # (said once the stream's header is read: a bad stream gets its one line)
+                note = "live: note: no --vehicle, so the bundled sample vehicle (give your rocket's for its flight)"
         else:
             v = load_vehicle(vehicle)
         cmap = load_map(map_file) if map_file is not None else None
@@ -545,6 +546,8 @@ def live(
         else:
             lines = stage.lines_stdin()
         wait = idle if idle is not None else (10.0 if follow is not None or udp is not None else None)
+        if not quiet and (follow is not None or udp is not None):
+            lines = stage.announce(lines, f"live: reading {source}" + (f" (ends after {wait:g} s without a line)" if wait else ""))
         view_on = not quiet and sys.stdout.isatty()
         emit = None if view_on else (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
         from contextlib import nullcontext
@@ -553,7 +556,7 @@ def live(
 
         inputs = ([input_record(vehicle)] if vehicle is not None else []) + ([input_record(tuning)] if tuning else [])
         with (LiveView(sys.stdout) if view_on else nullcontext()) as view:
-            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, rate)
+            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, rate, note)
             try:
                 session.run(lines)
             except KeyboardInterrupt:  # the way a UDP or followed stream is ended: the result stands

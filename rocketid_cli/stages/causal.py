@@ -448,9 +448,13 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     noise, r_start = {}, []
     for c in channels:
         y = prefix.channels[c]
-        # the adapted noise starts from the coast's readings so far (since burnout, else the
-        # last second): a sensor in flight reads its vibration too
-        coast = t > burnout if np.isfinite(y[t > burnout]).sum() >= 10 else t >= start - 1.0
+        # the adapted noise starts from the flight's readings so far: an accelerometer's since
+        # burnout (else the last second; it reads the motor's vibration too), the barometer's
+        # wander since liftoff (its port's disturbances, which the coast has too)
+        if c == "altitude":
+            coast = t >= liftoff
+        else:
+            coast = t > burnout if np.isfinite(y[t > burnout]).sum() >= 10 else t >= start - 1.0
         flying = idplan._estimated_noise(c, t[coast], y[coast])
         if c in tuning.get("noise", {}):
             noise[c] = Noise(float(tuning["noise"][c]), UNITS[c], "tuning")
@@ -458,9 +462,9 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
             # its floor is the sensor's own noise, at rest on the pad
             noise[c] = Noise(idplan._estimated_noise(c, t[pad], y[pad]), UNITS[c],
                              f"estimated from the pad's readings (the adapted noise starts at {flying:.3g} {UNITS[c]}, from "
-                             "the readings since burnout)")
+                             f"the readings since {'liftoff' if c == 'altitude' else 'burnout'})")
         else:
-            noise[c] = Noise(flying, UNITS[c], "estimated from the readings since burnout")
+            noise[c] = Noise(flying, UNITS[c], f"estimated from the readings since {'liftoff' if c == 'altitude' else 'burnout'}")
         r_start.append(max(flying, noise[c].sigma) ** 2)
     biases = idplan._biases(prefix, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     biases = {c: Bias(STATE, b.value, b.std, b.source) if b.treatment == FIRST_PASS else b for c, b in biases.items()}

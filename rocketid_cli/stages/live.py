@@ -37,6 +37,7 @@ from .ingest import RANGES
 
 DELIMITERS = (",", "\t", ";")
 FLUSH_EVERY = 1.0  # s between the Parquet parts
+TEXT_COLUMNS = ("model", "channels")  # the step table's text columns; the rest are numbers
 LATENCY_BIN = 1e-6  # s: the latency histogram's resolution
 LATENCY_BINS = 200_000  # up to 0.2 s; slower steps count in the last bin (and the max)
 
@@ -198,6 +199,16 @@ def lines_udp(port: int, host: str = "127.0.0.1"):
                     yield raw.decode("utf-8", "replace")
 
 
+def announce(lines, text):
+    """Yield from ``lines``, once the source is open saying ``text`` on stderr (a sender can start)."""
+    first = True
+    for line in lines:
+        if first:
+            print(text, file=sys.stderr, flush=True)
+            first = False
+        yield line
+
+
 # --- outputs ----------------------------------------------------------------------------------
 
 class PartsWriter:
@@ -227,7 +238,8 @@ class PartsWriter:
         import pyarrow.parquet as pq
 
         self.parts.mkdir(parents=True, exist_ok=True)
-        table = pa.table({c: [r.get(c) for r in self.rows] for c in self.columns})
+        schema = pa.schema([(c, pa.string() if c in TEXT_COLUMNS else pa.float64()) for c in self.columns])
+        table = pa.table({c: [r.get(c) for r in self.rows] for c in self.columns}, schema=schema)
         tmp = self.parts / f".part-{self.n:06d}.tmp"
         pq.write_table(table, tmp)
         os.replace(tmp, self.parts / f"part-{self.n:06d}.parquet")
@@ -306,7 +318,7 @@ class Session:
     """One stream through :class:`.causal.Online` (module docstring)."""
 
     def __init__(self, vehicle, tuning, cmap, model="auto", estimate_bias=None, source="<stdin>", parquet=None,
-                 emit=None, view=None, idle=None, rate=100.0):
+                 emit=None, view=None, idle=None, rate=100.0, note=None):
         self.vehicle, self.tuning, self.cmap = vehicle, tuning, cmap
         self.model, self.estimate_bias, self.source = model, estimate_bias, source
         self.parquet_path = parquet
@@ -314,6 +326,7 @@ class Session:
         self.view = view  # callable(record dict) or None
         self.idle = idle
         self.rate = rate
+        self.note = note  # said on stderr once the header is read
         self.parser = None
         self.online = None
         self.writer = None
@@ -332,6 +345,8 @@ class Session:
         self.parser = LineParser(header, self.cmap, self.source)
         self.online = causal.Online(self.vehicle, self.tuning, self.parser.channels, self.model, self.estimate_bias,
                                     self.source, history=True, rate=self.rate)
+        if self.note:
+            print(self.note, file=sys.stderr, flush=True)
 
     def feed(self, line: str, arrived: float) -> None:
         """Take one line that arrived at ``arrived`` (time.perf_counter())."""

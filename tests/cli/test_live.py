@@ -1,0 +1,206 @@
+"""rocketid live from the command line: the paper's hardware-in-the-loop set-up (simulate
+--stream | live) through a pipe and over UDP, and what a live link does to a stream: bursts of
+lost packets, repeated and garbage lines, a stream that stops and resumes, and Ctrl-C."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rocketid_cli.stages.idread import _READ
+
+CMD = [sys.executable, "-m", "rocketid_cli"]
+SEED = 3  # the default vehicle at its 10 Hz
+
+
+def _lines(final_only=False, text=""):
+    recs = [json.loads(line) for line in text.splitlines() if line.strip()]
+    return recs[-1] if final_only else recs
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The same flight as a file, through identify --causal: what live must give."""
+    d = tmp_path_factory.mktemp("ref")
+    tel, ident = d / "tel.parquet", d / "id.parquet"
+    for args in (["simulate", "--seed", SEED, "-o", tel], ["identify", tel, "--causal", "-o", ident]):
+        done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    table = pq.read_table(ident)
+    meta = json.loads(table.schema.metadata[b"rocketid"])
+    frame = pq.read_table(tel).to_pandas()
+    return {"meta": meta, "telemetry": frame, "steps": table.num_rows, "dir": d}
+
+
+def _csv(frame, keep=None):
+    names = ["time"] + [c for c in _READ if c in frame]
+    rows = frame[names].to_numpy()
+    out = [",".join(names)]
+    for i, row in enumerate(rows):
+        if keep is None or keep[i]:
+            out.append(",".join("" if not np.isfinite(v) else repr(float(v)) for v in row))
+    return out
+
+
+def _same_estimates(final, meta, rtol=1e-9):
+    assert final["model"] == meta["model"]
+    for p, est in meta["parameters"].items():
+        value, std = final["parameters"][p]
+        assert value == pytest.approx(est["value"], rel=rtol, abs=1e-12), p
+        assert std == pytest.approx(est["std"], rel=rtol, abs=1e-12), p
+
+
+def test_simulate_stream_into_live_through_a_pipe_at_20x_real_time(reference, tmp_path):
+    sim = subprocess.Popen([*CMD, "simulate", "--stream", "--speed", "20", "--seed", str(SEED)], stdout=subprocess.PIPE,
+                           stderr=subprocess.DEVNULL)
+    live = subprocess.run([*CMD, "live", "-o", str(tmp_path / "live.parquet"), "--parquet", str(tmp_path / "steps.parquet")],
+                          stdin=sim.stdout, capture_output=True, text=True, timeout=300)
+    sim.stdout.close()
+    assert sim.wait(timeout=60) == 0
+    assert live.returncode == 0, live.stderr
+    recs = _lines(text=live.stdout)
+    final = recs[-1]
+    readings = len(reference["telemetry"])
+    assert final["kind"] == "final" and final["lines"] == readings + 1  # every reading, and the header
+    assert final["garbage"] == 0 and final["passed_over"] == {"late": 0, "duplicate": 0}
+    steps = [r for r in recs if r.get("kind") == "step"]
+    assert len(steps) == reference["steps"] == final["latency"]["steps"] == final["parquet_rows"]
+    _same_estimates(final, reference["meta"])
+    # the step lines are the table's rows, and the Parquet file holds them
+    table = pq.read_table(tmp_path / "steps.parquet").to_pandas()
+    assert len(table) == len(steps)
+    np.testing.assert_array_equal(table["cd"].to_numpy(), [s["cd"] for s in steps])
+    assert "latency p50" in live.stderr and "p99" in live.stderr
+    lat = final["latency"]
+    assert 0 < lat["p50_ms"] <= lat["p99_ms"] <= lat["max_ms"]
+    assert not (tmp_path / "steps.parquet.parts").exists()
+
+
+def _free_port():
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for(stream, text, timeout=120):
+    t0 = time.monotonic()
+    seen = []
+    while time.monotonic() - t0 < timeout:
+        line = stream.readline()
+        seen.append(line)
+        if text in line:
+            return seen
+    raise AssertionError(f"no {text!r} in {seen}")
+
+
+def test_simulate_stream_into_live_over_udp(reference, tmp_path):
+    port = _free_port()
+    # (its lines to a file: a reader that lags on a pipe would stall live, and the datagrams
+    # that arrive meanwhile would overflow the socket's buffer)
+    with open(tmp_path / "steps.ndjson", "w") as sink:
+        live = subprocess.Popen([*CMD, "live", "--udp", str(port), "--idle", "5"], stdout=sink, stderr=subprocess.PIPE,
+                                text=True)
+        _wait_for(live.stderr, "live: reading udp:")
+        sim = subprocess.run([*CMD, "simulate", "--stream", "--speed", "20", "--seed", str(SEED), "--udp", str(port)],
+                             capture_output=True, text=True, timeout=300)
+        assert sim.returncode == 0, sim.stderr
+        _, err = live.communicate(timeout=120)
+    assert live.returncode == 0, err
+    final = _lines(True, (tmp_path / "steps.ndjson").read_text())
+    readings = len(reference["telemetry"])
+    assert final["lines"] - final["repeated_headers"] == readings + 1, final  # none lost
+    _same_estimates(final, reference["meta"])
+
+
+def test_a_lossy_link_with_repeats_garbage_and_a_pause_still_identifies(reference, tmp_path):
+    frame = reference["telemetry"]
+    t = frame["time"].to_numpy()
+    keep = np.ones(t.size, dtype=bool)
+    start = reference["meta"]["window"]["start"]
+    for a, b in ((start + 3.0, start + 3.1), (start + 10.0, start + 12.0), (start + 20.0, start + 20.5)):  # radio dropouts
+        keep &= ~((t >= a) & (t < b))
+    lines = _csv(frame, keep)
+    rng = np.random.default_rng(7)
+    repeats = sorted(rng.choice(np.arange(5, len(lines)), 20, replace=False))
+    garbage = ["x,y,z", "\x00\x01\x02", "12.5,,,,", "1,2,3,4,5,6,7,8,9,10,11,12", "nan-line", "time,alt",
+               "3.0e,4", "--", "%%%", ";", "1e309,,,", "inf", "garbage from a noisy link", "0x3f", "{}"]
+    out = list(lines)
+    for i in reversed(repeats):
+        out.insert(i + 1, out[i])
+    for j, g in zip(sorted(rng.choice(np.arange(5, len(out)), len(garbage), replace=False), reverse=True), garbage):
+        out.insert(j, g)
+    half = len(out) // 2
+    live = subprocess.Popen([*CMD, "live", "-o", str(tmp_path / "id.parquet")], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    live.stdin.write("\n".join(out[:half]) + "\n")
+    live.stdin.flush()
+    time.sleep(1.5)  # the stream stops mid-flight, and resumes
+    stdout, err = live.communicate("\n".join(out[half:]) + "\n", timeout=120)
+    assert live.returncode == 0, err
+    final = _lines(True, stdout)
+    assert final["garbage"] == len(garbage)
+    assert final["passed_over"]["duplicate"] == len(repeats)
+    # within the clean causal run's sigma
+    for p, est in reference["meta"]["parameters"].items():
+        if p.startswith(("bias_", "delay_")):
+            continue
+        value = final["parameters"][p][0]
+        assert abs(value - est["value"]) <= est["std"], f"{p}: {value:.4g} against {est['value']:.4g} ± {est['std']:.2g}"
+
+
+def test_ctrl_c_ends_a_followed_stream_with_its_parquet_complete(reference, tmp_path):
+    lines = _csv(reference["telemetry"])
+    log = tmp_path / "telemetry.csv"
+    t = reference["telemetry"]["time"].to_numpy()
+    upto = int(np.searchsorted(t, 30.0))
+    log.write_text("\n".join(lines[:upto + 1]) + "\n")  # another program is still writing it
+    steps = tmp_path / "steps.parquet"
+    live = subprocess.Popen([*CMD, "live", "--follow", str(log), "--parquet", str(steps), "--idle", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = []
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 120:
+        line = live.stdout.readline()
+        rec = json.loads(line)
+        seen.append(rec)
+        if rec.get("kind") == "step" and rec["time"] >= t[upto - 1]:
+            break
+    time.sleep(0.3)
+    live.send_signal(signal.SIGINT)
+    rest, err = live.communicate(timeout=60)
+    assert live.returncode == 0, err
+    assert "stopped by Ctrl-C" in err
+    seen += _lines(text=rest)
+    n_steps = sum(1 for r in seen if r.get("kind") == "step")
+    table = pq.read_table(steps)
+    assert table.num_rows == n_steps > 0
+    assert seen[-1]["kind"] == "final" and seen[-1]["parquet_rows"] == n_steps
+    assert not (tmp_path / "steps.parquet.parts").exists()
+
+
+def test_a_header_with_unknown_columns_is_refused_in_one_line():
+    done = subprocess.run([*CMD, "live"], input="when,height\n1,2\n", capture_output=True, text=True)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and "unknown columns when, height" in done.stderr and "--map" in done.stderr
+
+
+def test_a_stream_that_never_lifts_off_exits_1_with_why():
+    done = subprocess.run([*CMD, "live", "--quiet"], input="time,altitude,accel_x\n" + "".join(
+        f"{0.1 * k:.1f},0.0,9.81\n" for k in range(50)), capture_output=True, text=True)
+    assert done.returncode == 1
+    assert "no liftoff was seen" in done.stderr
+    assert _lines(True, done.stdout)["error"].startswith("no window to identify")
+
+
+def test_live_warm_loads_the_kernels_and_exits():
+    done = subprocess.run([*CMD, "live", "--warm"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "kernels are loaded" in done.stdout

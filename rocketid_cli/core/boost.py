@@ -39,12 +39,14 @@ class BoostFit(NamedTuple):
     grid_step: float  # s, the delay grid's step (the parabola refines within it)
 
 
-def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None):
+def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None,
+              step=None):
     """Return the :class:`BoostFit` of the readings (t (K,) s, accel_x (K,) m/s², altitude (K,) m
     above the site; NaN = missing) from ``liftoff`` to ``burnout`` carried on to ``t_start``, or
     None where the boost holds too few readings or leaves the vehicle slower than
     BOOST_MIN_SPEED. ``launch_angle`` (rad) and ``rail_length`` (m) are the vehicle's, where
-    known (module docstring)."""
+    known (module docstring). ``step`` (s): integrate on a grid this fine where the readings
+    come faster (None: at every reading); the altitudes are compared at their own times."""
     sel = (t >= liftoff) & (t <= t_start)
     ts = t[sel]
     fit = ts <= burnout
@@ -68,11 +70,15 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
         on_rail = (x[3] < rail_length) if rail_length is not None else (x[1] <= BOOST_TURN_SPEED)
         return np.stack([dh, dv, np.where(on_rail, 0.0, dgamma), v])
 
+    grid = ts
+    if step is not None and float(np.median(np.diff(ts))) < step:
+        grid = np.append(np.arange(ts[0], ts[-1], step), ts[-1])
+        grid = grid[np.concatenate([np.diff(grid) > 1e-9, [True]])]
     x = np.stack([np.full(gammas.size, h0), np.zeros(gammas.size), gammas, np.zeros(gammas.size)])
-    alt = np.empty((ts.size, gammas.size))
+    alt = np.empty((grid.size, gammas.size))
     alt[0] = h0
-    for i in range(1, ts.size):
-        x = rk4_step(rates, ts[i - 1], x, ts[i] - ts[i - 1])
+    for i in range(1, grid.size):
+        x = rk4_step(rates, grid[i - 1], x, grid[i] - grid[i - 1])
         x[1] = np.maximum(x[1], 0.0)  # on the pad the thrust has not yet overcome gravity
         alt[i] = x[0]
     ok = np.isfinite(h) & fit
@@ -80,10 +86,10 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
     costs = np.empty((BOOST_LAGS.size, gammas.size))
     for k, tau in enumerate(BOOST_LAGS):
         q = tq - tau  # the barometer reads the altitude tau ago
-        j = np.clip(np.searchsorted(ts, q, side="right") - 1, 0, ts.size - 2)
-        w = np.clip((q - ts[j]) / (ts[j + 1] - ts[j]), 0.0, 1.0)[:, None]
+        j = np.clip(np.searchsorted(grid, q, side="right") - 1, 0, grid.size - 2)
+        w = np.clip((q - grid[j]) / (grid[j + 1] - grid[j]), 0.0, 1.0)[:, None]
         model = alt[j] * (1 - w) + alt[j + 1] * w
-        model[q < ts[0]] = h0
+        model[q < grid[0]] = h0
         costs[k] = np.mean((model - hq[:, None]) ** 2, axis=0)
     k, c = np.unravel_index(int(np.argmin(costs)), costs.shape)
     step = float(BOOST_LAGS[1] - BOOST_LAGS[0])

@@ -26,13 +26,14 @@ A divergence before the apogee stops the run with the offline message (exit 1).
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import events, idmodels
-from ..core.atmosphere import G0, isa
+from ..core.atmosphere import G0, isa, isa_point
 from ..core.rules import (BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
                           CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
                           NOISE_FLOOR, SLOW_SPEED, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
@@ -50,6 +51,7 @@ LIVE_PAD = 30.0  # s of readings kept on the pad before liftoff
 BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
 IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
+BOOST_STEP = 0.005  # s: the boost fit integrates at 200 Hz at most, so a 1 kHz stream's plan takes a fraction of a second
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
@@ -81,6 +83,10 @@ class _Model:
     ay_sum: float = 0.0
     ay_count: int = 0
     failed: str | None = None
+
+    def __post_init__(self):
+        layout = self.candidate.layout
+        self.extras = [(p, layout.index(p)) for p in layout.extras]  # (a step's record reads them each step)
 
     def ay_rms(self):
         return np.sqrt(self.ay_sum / self.ay_count) if self.ay_count else np.nan
@@ -246,8 +252,7 @@ class Online:
         since = t - self.start
         r = self._run
         if np.isfinite(ax):
-            climb = self.climb_rate()
-            if since > CHUTE_AFTER_START and abs(ax) > CHUTE_LOAD and climb < G0 * CHUTE_BEFORE_APOGEE:
+            if since > CHUTE_AFTER_START and abs(ax) > CHUTE_LOAD and self.climb_rate() < G0 * CHUTE_BEFORE_APOGEE:
                 return self._stop(t, f"a parachute (|a_x| > {CHUTE_LOAD / G0:g} g) at {t:.2f} s")
             if ax > IGNITION:
                 r["ign"] = t if r["ign"] is None else r["ign"]
@@ -350,15 +355,14 @@ class Online:
             return rec
         m = self.pick()
         layout, s = m.candidate.layout, m.stepper
-        x, sd = s.x, s.std
+        x, sd = s.x.tolist(), s.std.tolist()
         rec["model"] = layout.model
-        rec["parameters"] = {p: [float(x[layout.index(p)]), float(sd[layout.index(p)])] for p in layout.extras}
-        cl, cd, cm = idmodels.coefficients(layout, x[None, :], np.array([self.elevator_last]), self.plan.airframe)
-        rec["cl"], rec["cd"], rec["cm"] = float(cl[0]), float(cd[0]), float(cm[0])
-        rec["mach"] = float(x[1] / isa(x[0] + self.plan.airframe.site_altitude)[3])
-        rec["speed"], rec["altitude"] = float(x[1]), float(x[0])
-        nis = s.nis()
-        rec["nis"] = nis if np.isfinite(nis) else None
+        rec["parameters"] = {p: [_num(x[i]), _num(sd[i])] for p, i in m.extras}
+        cl, cd, cm = idmodels.coefficients(layout, s.x[None, :], np.array([self.elevator_last]), self.plan.airframe)
+        rec["cl"], rec["cd"], rec["cm"] = _num(cl[0]), _num(cd[0]), _num(cm[0])
+        rec["mach"] = _num(x[1] / isa_point(x[0] + self.plan.airframe.site_altitude)[3])
+        rec["speed"], rec["altitude"] = _num(x[1]), _num(x[0])
+        rec["nis"] = _num(s.nis())
         rec["channels"] = s.in_use()
         return rec
 
@@ -413,6 +417,12 @@ class Online:
                           "choices": CAUSAL, "events": [[a, b] for a, b in self.events], "readings_passed_over": self.dropped}
         idguards.check(plan, out, self.quanta)
         return out
+
+
+def _num(v):
+    """A float for JSON: None where it is not finite."""
+    v = float(v)
+    return v if math.isfinite(v) else None
 
 
 def _replace_plan(plan, **changes):
@@ -470,7 +480,7 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     biases = {c: Bias(STATE, b.value, b.std, b.source) if b.treatment == FIRST_PASS else b for c, b in biases.items()}
     window = Window(start, np.inf, f"start {BURNOUT_MARGIN:g} s or more after burnout at {burnout:.2f} s (decided at "
                                    f"{start:.2f} s from the readings so far)", burnout)
-    boost = idplan._boost(prefix, window, vehicle)
+    boost = idplan._boost(prefix, window, vehicle, BOOST_STEP)
     warnings = []
     delay0 = 0.0
     if boost is not None and options.estimate_bias is not False:

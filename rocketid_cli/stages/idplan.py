@@ -275,8 +275,9 @@ def _biases(flight, channels, drag, noise, vehicle, tuning, estimate_bias) -> di
     return out
 
 
-def _boost(flight, window, vehicle) -> BoostFit | None:
-    """The boost fit (:func:`.boost.fit_boost`) from liftoff to burnout, carried to the window's start."""
+def _boost(flight, window, vehicle, step=None) -> BoostFit | None:
+    """The boost fit (:func:`.boost.fit_boost`, on a grid of ``step`` s where given) from liftoff
+    to burnout, carried to the window's start."""
     liftoff = flight.meta.get("liftoff_time")
     if liftoff is None or not flight.has("accel_x"):
         return None
@@ -286,7 +287,7 @@ def _boost(flight, window, vehicle) -> BoostFit | None:
     elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
     rail = vehicle.launch.rail_length if vehicle.launch_given else None
     return fit_boost(flight.time, flight.channels["accel_x"], flight.channels["altitude"], liftoff, burnout, window.start,
-                     vehicle.site_altitude, elevation, rail)
+                     vehicle.site_altitude, elevation, rail, step)
 
 
 def _altitude_only_path(flight, window, vehicle):

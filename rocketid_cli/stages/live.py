@@ -373,7 +373,8 @@ class Session:
             rec = online.record()
             rec["kind"] = "step"
             self._row(rec)
-            self._write(rec)
+            if self.emit is not None:  # (a step's record holds no NaN: it needs no cleaning)
+                self.emit(json.dumps(rec, separators=(",", ":")))
             if self.view is not None:
                 self.view(rec)
             self.latency.add(time.perf_counter() - arrived)

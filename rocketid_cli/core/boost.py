@@ -40,12 +40,12 @@ class BoostFit(NamedTuple):
 
 
 def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None,
-              step=None):
+              max_step=None):
     """Return the :class:`BoostFit` of the readings (t (K,) s, accel_x (K,) m/s², altitude (K,) m
     above the site; NaN = missing) from ``liftoff`` to ``burnout`` carried on to ``t_start``, or
     None where the boost holds too few readings or leaves the vehicle slower than
     BOOST_MIN_SPEED. ``launch_angle`` (rad) and ``rail_length`` (m) are the vehicle's, where
-    known (module docstring). ``step`` (s): integrate on a grid this fine where the readings
+    known (module docstring). ``max_step`` (s): integrate on a grid this fine where the readings
     come faster (None: at every reading); the altitudes are compared at their own times."""
     sel = (t >= liftoff) & (t <= t_start)
     ts = t[sel]
@@ -71,8 +71,8 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
         return np.stack([dh, dv, np.where(on_rail, 0.0, dgamma), v])
 
     grid = ts
-    if step is not None and float(np.median(np.diff(ts))) < step:
-        grid = np.append(np.arange(ts[0], ts[-1], step), ts[-1])
+    if max_step is not None and float(np.median(np.diff(ts))) < max_step:
+        grid = np.append(np.arange(ts[0], ts[-1], max_step), ts[-1])
         grid = grid[np.concatenate([np.diff(grid) > 1e-9, [True]])]
     x = np.stack([np.full(gammas.size, h0), np.zeros(gammas.size), gammas, np.zeros(gammas.size)])
     alt = np.empty((grid.size, gammas.size))

@@ -79,6 +79,39 @@ def test_each_step_is_what_a_log_cut_there_gives(default_flight, full_run):
         np.testing.assert_allclose(same.stepper.x, x[at], rtol=1e-9, atol=1e-12)
 
 
+def test_each_live_line_is_what_identify_causal_gives_on_the_log_cut_at_its_step(default_flight):
+    # live's lines, from the stream's CSV text, against the engine identify --causal runs, over
+    # the log cut at each of 30 steps through the window: the model given, every parameter and
+    # its sigma, and the coefficients, to 1e-9
+    import json
+
+    from rocketid_cli.stages import live
+
+    cols = default_flight.columns
+    names = ["time"] + [c for c in _READ if c in cols]
+    data = np.column_stack([np.asarray(cols[c], dtype=float) for c in names])
+    lines = []
+    session = live.Session(default_vehicle(), {}, None, emit=lines.append)
+    session.feed(",".join(names), 0.0)
+    steps = {}
+    for row in data:
+        session.feed(",".join("" if not np.isfinite(v) else repr(float(v)) for v in row), 0.0)
+        if lines and json.loads(lines[-1]).get("kind") == "step":
+            rec = json.loads(lines[-1])
+            steps.setdefault(rec["time"], rec)
+    times = np.array(sorted(steps))
+    time = data[:, 0]
+    for at in np.unique(np.linspace(0, times.size - 1, 30).astype(int)):
+        cut = int(np.searchsorted(time, times[at]))
+        part = causal.run_file(_flight(default_flight, cut + 1), default_vehicle(), {})
+        got, want = part.record(), steps[times[at]]
+        assert got["time"] == want["time"] and got["model"] == want["model"], at
+        for p, (v, sd) in want["parameters"].items():
+            assert got["parameters"][p] == pytest.approx([v, sd], rel=1e-9, abs=1e-12), (at, p)
+        for c in ("cl", "cd", "cm", "mach"):
+            assert got[c] == pytest.approx(want[c], rel=1e-9, abs=1e-12), (at, c)
+
+
 def test_a_log_cut_on_the_pad_says_why_nothing_was_identified(default_flight):
     part = causal.run_file(_flight(default_flight, 10), default_vehicle(), {})
     assert part.phase == "pad"

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,7 +69,8 @@ CAUSAL = {
                       "a first pass decides whether to keep it, and the boost's delay is taken out of the readings)",
     "accel_y_bias": "a state throughout where the pad does not measure it (offline: a first pass's estimate is removed)",
     "elevator": "as logged, held over a missing reading (offline: spikes replaced and a fixed-lag estimate)",
-    "early_faults": "taken (offline: short faults in the first seconds are found from their neighbours on both sides)",
+    "early_faults": "the innovation gate applies from the window's first reading (offline: from 5 s in, with short "
+                    "faults before then found from the readings on both sides)",
     "launch_sensitivity": "not run (offline: a second run without the vehicle's [launch] section)",
 }
 
@@ -391,7 +392,7 @@ class Online:
         end = float(t[-1])
         reason = self.plan.window.reason + "; end at " + (self.end_reason or "the end of the readings")
         r = s.readings
-        plan = _replace_plan(self.plan, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
+        plan = replace(self.plan, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
                              elevator=r.elevator[:upto].copy(), mass=r.mass[:upto].copy(), moved=r.manoeuvre[:upto].copy())
         cand = m.candidate
         outcome = Outcome(cand.layout, cand.x0, cand.sig0, cand.q, result, dict(self.plan.biases), {}, None)
@@ -423,11 +424,6 @@ def _num(v):
     """A float for JSON: None where it is not finite."""
     v = float(v)
     return v if math.isfinite(v) else None
-
-
-def _replace_plan(plan, **changes):
-    from dataclasses import replace
-    return replace(plan, **changes)
 
 
 def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list, np.ndarray]:
@@ -504,6 +500,9 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     mach0 = float(x_dyn[1] / isa(site_h + vehicle.site_altitude)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     settings, _smooth, _lag = idplan._filter_settings(tuning)
+    # the gate from the first reading: the offline mode holds it off for the first seconds and
+    # finds the short faults there from the readings either side of them, which come later
+    settings = replace(settings, gate_after=0.0)
     params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has["elevator"] or m == "drag" or not p.endswith("delta_e"))
               for m in models}
     candidates = []

@@ -204,3 +204,30 @@ def test_live_warm_loads_the_kernels_and_exits():
     done = subprocess.run([*CMD, "live", "--warm"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "kernels are loaded" in done.stdout
+
+
+def test_on_a_terminal_live_shows_its_table_instead_of_the_lines(reference):
+    import os
+    import pty
+
+    lines = _csv(reference["telemetry"])
+    master, slave = pty.openpty()
+    live = subprocess.Popen([*CMD, "live"], stdin=subprocess.PIPE, stdout=slave, stderr=subprocess.PIPE, text=True)
+    os.close(slave)
+    live.stdin.write("\n".join(lines) + "\n")
+    live.stdin.close()
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(master, 65536)
+        except OSError:  # the terminal's other end closed
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(master)
+    assert live.wait(timeout=120) == 0, live.stderr.read()
+    live.stderr.close()
+    text = shown.decode("utf-8", "replace")
+    assert "rocketid live" in text and "parameter" in text and "cd0" in text
+    assert '"kind"' not in text  # no NDJSON on a terminal

@@ -169,7 +169,7 @@ def consistency(s):
     for ax, (ch, (y, sd)) in zip(axes, inn.items()):
         ax.fill_between(s["t_id"], -2 * sd, 2 * sd, color=C["band"], alpha=0.2, lw=0, label="±2σ predicted")
         ax.plot(s["t_id"], y, color=C["identified"], lw=0.8)
-        typical = np.nanmedian(sd)
+        typical = np.nanmedian(sd) if np.isfinite(sd).any() else np.nan  # (a channel with no reading in the window has none)
         if np.isfinite(typical) and typical > 0:
             ax.set_ylim(-5 * typical, 5 * typical)  # the first steps' wide bounds would hide the rest
         ax.set_ylabel(f"{ch}\n({units.get(ch, '')})", fontsize=8)

@@ -52,6 +52,8 @@ BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
 IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
 BOOST_STEP = 0.005  # s: the boost fit integrates at 200 Hz at most, so a 1 kHz stream's plan takes a fraction of a second
+FLOOR_EVERY = 1.0  # s between the noise floor's updates
+FLOOR_SPAN = 30.0  # s of the window's latest readings it is estimated over
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
@@ -62,7 +64,8 @@ CAUSAL = {
               "is seen (offline: the whole log's events, and a retry ending at the apogee)",
     "model": "auto with an elevator runs the lumped and the full model side by side and gives at each step the one "
              "whose a_y innovations so far the offline rule keeps (offline: a correlation over the whole window)",
-    "measurement_noise": "from the pad's readings (offline: the whole window's); the adaptive noise takes it from there",
+    "measurement_noise": "its floor from the window's readings so far, each second (offline: the whole window's); before "
+                         "that, the flight's readings up to the window",
     "initial_state": "the altitude and its rate fitted to the readings from burnout up to the window's start (offline: "
                      "the window's first INITIAL_FIT s)",
     "altitude_delay": "a state throughout, starting at the boost fit's delay where that explains the climb (offline: "
@@ -242,6 +245,7 @@ class Online:
                                  for c in plan.channels])
         self.zcols = [self.col[c] for c in plan.channels]
         self.last_accel, self.to_apogee = t, False
+        self.next_floor, self.floors = t + FLOOR_EVERY, {}
         self.phase = "coast"
         self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
                        + (" and ".join(m.candidate.layout.model for m in self.models)))
@@ -302,7 +306,29 @@ class Online:
         self.steps += 1
         if not running:
             return self._diverged(t)
+        if t >= self.next_floor:
+            self._refloor(t)
         return True
+
+    def _refloor(self, t):
+        """The measurement noise's floor, per channel not given in the tuning file: the offline
+        estimate (:func:`.idplan._estimated_noise`) over the window's readings of the last
+        FLOOR_SPAN s, every FLOOR_EVERY s from FLOOR_EVERY into the window."""
+        self.next_floor = t + FLOOR_EVERY
+        s = self.models[0].stepper
+        k = s.k
+        tt = s.readings.t[:k]
+        lo = int(np.searchsorted(tt, t - FLOOR_SPAN))
+        for j, c in enumerate(self.plan.channels):
+            if self.plan.noise[c].source == "tuning":
+                continue
+            y = s.readings.Z[lo:k, j]
+            if np.isfinite(y).sum() < 10:
+                continue
+            sigma = idplan._estimated_noise(c, tt[lo:k], y)
+            self.floors[c] = sigma
+            for m in self.models:
+                m.stepper.noise.R_diag[j] = sigma**2
 
     def pick(self) -> _Model:
         """The model given now: the only one running, or the lumped one unless its a_y
@@ -392,7 +418,11 @@ class Online:
         end = float(t[-1])
         reason = self.plan.window.reason + "; end at " + (self.end_reason or "the end of the readings")
         r = s.readings
-        plan = replace(self.plan, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
+        noise = {c: n if c not in self.floors else
+                 Noise(self.floors[c], n.unit, f"estimated from the window's readings, each second over the last {FLOOR_SPAN:g} s "
+                                               f"(the last estimate; it started at {n.sigma:.3g} {n.unit}, {n.source[10:]})")
+                 for c, n in self.plan.noise.items()}
+        plan = replace(self.plan, noise=noise, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
                              elevator=r.elevator[:upto].copy(), mass=r.mass[:upto].copy(), moved=r.manoeuvre[:upto].copy())
         cand = m.candidate
         outcome = Outcome(cand.layout, cand.x0, cand.sig0, cand.q, result, dict(self.plan.biases), {}, None)
@@ -454,9 +484,10 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     noise, r_start = {}, []
     for c in channels:
         y = prefix.channels[c]
-        # the adapted noise starts from the flight's readings so far: an accelerometer's since
-        # burnout (else the last second; it reads the motor's vibration too), the barometer's
-        # wander since liftoff (its port's disturbances, which the coast has too)
+        # The noise starts from the flight's readings so far: an accelerometer's since burnout
+        # (else the last second; it reads the motor's vibration), the barometer's wander since
+        # liftoff (its port's disturbances). From the window's first second on, the floor is
+        # the offline estimate over the window's readings so far (Online._refloor).
         if c == "altitude":
             coast = t >= liftoff
         else:
@@ -464,11 +495,6 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
         flying = idplan._estimated_noise(c, t[coast], y[coast])
         if c in tuning.get("noise", {}):
             noise[c] = Noise(float(tuning["noise"][c]), UNITS[c], "tuning")
-        elif np.isfinite(y[pad]).sum() >= 10:
-            # its floor is the sensor's own noise, at rest on the pad
-            noise[c] = Noise(idplan._estimated_noise(c, t[pad], y[pad]), UNITS[c],
-                             f"estimated from the pad's readings (the adapted noise starts at {flying:.3g} {UNITS[c]}, from "
-                             f"the readings since {'liftoff' if c == 'altitude' else 'burnout'})")
         else:
             noise[c] = Noise(flying, UNITS[c], f"estimated from the readings since {'liftoff' if c == 'altitude' else 'burnout'}")
         r_start.append(max(flying, noise[c].sigma) ** 2)

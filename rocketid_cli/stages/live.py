@@ -30,7 +30,7 @@ import numpy as np
 
 from ..colmap import ColumnMap
 from ..core import atmosphere
-from ..errors import InputError, RocketidError, UsageError, WorkFailed
+from ..errors import InputError, UsageError, WorkFailed
 from . import causal
 from .idread import _READ
 from .ingest import RANGES

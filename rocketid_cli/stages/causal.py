@@ -34,7 +34,7 @@ import numpy as np
 
 from ..core import events, idmodels
 from ..core.atmosphere import G0, isa, isa_point
-from ..core.rules import (BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
+from ..core.rules import (BIAS_LIMIT, BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
                           CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
                           NOISE_FLOOR, SLOW_SPEED, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
 from ..core.initial import initial_state
@@ -54,6 +54,7 @@ IGNITION_HOLD = 0.2  # s it must last
 BOOST_STEP = 0.005  # s: the boost fit integrates at 200 Hz at most, so a 1 kHz stream's plan takes a fraction of a second
 FLOOR_EVERY = 1.0  # s between the noise floor's updates
 FLOOR_SPAN = 30.0  # s of the window's latest readings it is estimated over
+PAD_DEAD = 20  # pad readings, all one value, that mark a sensor channel as not working
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
@@ -132,6 +133,7 @@ class Online:
         self.elevator_sigma = None
         self.steps = 0
         self.plan = None
+        self.notes = []  # warnings for the result, from the stream's reader
 
     # --- readings -------------------------------------------------------------------------
 
@@ -441,6 +443,7 @@ class Online:
             why, when = self.diverged_after_apogee
             out.warnings.append(f"the filter's innovations grew past the apogee ({why}); the window ends at the last "
                                 f"consistent step, {when:.2f} s: past the apogee a parachute likely deployed")
+        out.warnings[:0] = self.notes
         late = self.dropped["late"] + self.dropped["duplicate"]
         if late:
             out.warnings.append(f"{self.dropped['late']} late and {self.dropped['duplicate']} repeated readings were passed over")
@@ -462,7 +465,9 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     (the Plan, its candidates, the variances the adapted noise starts from). Plan's arrays
     hold the first reading; the window's end is open."""
     t = prefix.time
-    has = {c: prefix.has(c) for c in MEASURED + ("elevator", "mass")}
+    pad = t < prefix.meta["liftoff_time"]
+    dead = _dead_on_the_pad(prefix, pad)
+    has = {c: prefix.has(c) and c not in dead for c in MEASURED + ("elevator", "mass")}
     if options.model in ("full", "lumped"):
         for ch in ("accel_y", "pitch_rate"):
             if not has[ch]:
@@ -480,7 +485,6 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     drag = choice.model == "drag"
     channels = tuple(c for c in MEASURED if has[c] and (not drag or c in ("accel_x", "altitude", "velocity")))
     liftoff = prefix.meta["liftoff_time"]
-    pad = t < liftoff
     noise, r_start = {}, []
     for c in channels:
         y = prefix.channels[c]
@@ -503,7 +507,7 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     window = Window(start, np.inf, f"start {BURNOUT_MARGIN:g} s or more after burnout at {burnout:.2f} s (decided at "
                                    f"{start:.2f} s from the readings so far)", burnout)
     boost = idplan._boost(prefix, window, vehicle, BOOST_STEP)
-    warnings = []
+    warnings = [f"{c} was left out: {why}" for c, why in dead.items()]
     delay0 = 0.0
     if boost is not None and options.estimate_bias is not False:
         at_limit = boost.delay >= BOOST_LAGS[-1] - 1e-9
@@ -555,6 +559,24 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
                 airframe, one, np.full((1, len(channels)), np.nan), np.zeros(1), np.full(1, vehicle.mass), None,
                 elevator_record, 0.0, speed_from, tuple(warnings), options, vehicle.launch_given)
     return plan, candidates, np.array(r_start)
+
+
+def _dead_on_the_pad(prefix, pad) -> dict:
+    """{channel: why} for the optional sensor channels the pad shows are not working (the
+    offline ingest finds them over the whole flight): one that reads exactly one value over
+    PAD_DEAD readings, and a gyro that reads more than twice a gyro's bias limit at rest."""
+    dead = {}
+    for c in ("accel_y", "pitch_rate", "pitch", "alpha", "velocity"):
+        if not prefix.has(c):
+            continue
+        y = prefix.channels[c][pad]
+        y = y[np.isfinite(y)]
+        if y.size >= PAD_DEAD and np.ptp(y) == 0.0:
+            dead[c] = f"it reads exactly {y[0]:g} {UNITS[c]} at every one of the pad's {y.size} readings"
+        elif c == "pitch_rate" and y.size >= 10 and abs(np.median(y)) > 2 * BIAS_LIMIT["pitch_rate"]:
+            dead[c] = (f"it reads {np.median(y):.3g} rad/s at rest on the pad, beyond any gyro's bias "
+                       f"({2 * BIAS_LIMIT['pitch_rate']:g} rad/s)")
+    return dead
 
 
 def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, progress=None) -> Online:

@@ -38,6 +38,7 @@ from .ingest import RANGES
 DELIMITERS = (",", "\t", ";")
 FLUSH_EVERY = 1.0  # s between the Parquet parts
 TEXT_COLUMNS = ("model", "channels")  # the step table's text columns; the rest are numbers
+FALLBACK_SPAN = 1.0  # s of the stream's first readings over which a channel's column is decided
 LATENCY_BIN = 1e-6  # s: the latency histogram's resolution
 LATENCY_BINS = 200_000  # up to 0.2 s; slower steps count in the last bin (and the max)
 
@@ -67,6 +68,15 @@ class LineParser:
         self.pressure = False
         self.p_ref = None
         self.p_first = []
+        self.format = "the contract's columns" if cmap is None else f"the map {cmap.source}"
+        fallbacks = {}
+        if cmap is None and ("time" not in index or any(n != "time" and n not in _READ for n in names)):
+            from ..readers import FORMATS
+
+            fmt = next((f for f in FORMATS if f.detect(names)), None)
+            if fmt is not None:  # a logger recognised by its header, as ingest recognises it
+                cmap, fallbacks = fmt.column_maps(names)
+                self.format = f"{fmt.NAME} (recognised by its header)"
         if cmap is None:
             unknown = [n for n in names if n != "time" and n not in _READ]
             if "time" not in index or unknown:
@@ -91,6 +101,16 @@ class LineParser:
                 self.pressure = self.pressure or (canonical == "altitude" and spec.pressure)
         self.channels = tuple(c for c in _READ if c in self.specs)
         self.out_of_range = dict.fromkeys(self.channels, 0)
+        # a channel with an alternative column (AltOS's pad-zeroed axial accelerometer beside
+        # its IMU's), decided on the stream's first second (Session._decide)
+        self.fallbacks = {c: (tuple(index[n] for n in f.names), f.weights, f.factor, f.scale, f.offset, f.describe(),
+                              cmap.columns[c].describe())
+                          for c, f in fallbacks.items() if c in self.specs and all(n in index for n in f.names)}
+        self.last_fallback = {}
+
+    def use_fallback(self, name: str) -> None:
+        """Read channel ``name`` from its alternative column from now on."""
+        self.specs[name] = self.fallbacks[name][:5]
 
     def is_header(self, line: str) -> bool:
         return _split(line.lstrip("#").strip(), self.delimiter) == self.header
@@ -105,6 +125,8 @@ class LineParser:
             for name, (idx, weights, factor, scale, offset) in self.specs.items():
                 raw = sum(w * _number(fields[i]) for i, w in zip(idx, weights))
                 out[name] = factor * (scale * raw + offset)
+            for name, (idx, weights, factor, scale, offset, *_) in self.fallbacks.items():
+                self.last_fallback[name] = factor * (scale * sum(w * _number(fields[i]) for i, w in zip(idx, weights)) + offset)
         except ValueError:
             return None
         t = out["time"]
@@ -336,6 +358,7 @@ class Session:
         self.latency = Latency()
         self.events_sent = 0
         self.error = None
+        self.held = []  # readings held while the columns are decided (LineParser.fallbacks)
 
     def _write(self, obj):
         if self.emit is not None:
@@ -366,8 +389,43 @@ class Session:
         if parsed is None:
             self.garbage += 1
             return
+        if self.parser.fallbacks:  # the stream's first second is held until its columns are decided
+            self.held.append((*parsed, dict(self.parser.last_fallback), arrived))
+            if parsed[0] - self.held[0][0] >= FALLBACK_SPAN:
+                self._decide()
+            return
+        self._take(*parsed, arrived)
+
+    def _decide(self):
+        """Take a channel's alternative column where its own does not read a vehicle at rest
+        over the stream's first second and the alternative does (ingest's check, on the pad);
+        then take the held readings."""
+        from .ingest import _at_rest
+
+        parser, held = self.parser, self.held
+        for name, (*_, alt_name, own_name) in list(parser.fallbacks.items()):
+            j = parser.channels.index(name)
+            own = np.array([h[1][j] for h in held])
+            alt = np.array([h[2][name] for h in held])
+            ok_own, ok_alt = np.isfinite(own), np.isfinite(alt)
+            stuck = ok_own.sum() >= 10 and np.ptp(own[ok_own]) == 0.0 and ok_alt.sum() >= 10 and np.ptp(alt[ok_alt]) > 0.0
+            resting = name == "accel_x" and not _at_rest(own) and _at_rest(alt)
+            if stuck or resting:
+                parser.use_fallback(name)
+                for h in held:
+                    h[1][j] = h[2][name]
+                why = (f"reads exactly {own[ok_own][0]:g} over the stream's first {FALLBACK_SPAN:g} s" if stuck else
+                       f"does not read a vehicle at rest over the stream's first {FALLBACK_SPAN:g} s (median "
+                       f"{np.nanmedian(own):.3g} m/s²), where {alt_name} does")
+                self.online.notes.append(f"{name}: {own_name} {why}; {alt_name} is used instead")
+        parser.fallbacks = {}
+        self.held = []
+        for t, values, _, arrived in held:
+            self._take(t, values, arrived)
+
+    def _take(self, t, values, arrived):
         online = self.online
-        stepped = online.push(*parsed)
+        stepped = online.push(t, values)
         self._events()
         if stepped:
             rec = online.record()
@@ -426,6 +484,8 @@ class Session:
         """Close the outputs and identify over the window seen, as ``identify --causal`` does
         (its table to ``table``, where given); return (the final record, the IdentifyResult).
         Raises WorkFailed where no result stands; the final record says why first."""
+        if self.held:
+            self._decide()
         rows = self.writer.close() if self.writer is not None else 0
         final = {"kind": "final", "lines": self.lines, "garbage": self.garbage, "repeated_headers": self.headers,
                  "latency": self.latency.figures(), "parquet_rows": rows}

@@ -52,8 +52,6 @@ BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
 IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
 BOOST_STEP = 0.005  # s: the boost fit integrates at 200 Hz at most, so a 1 kHz stream's plan takes a fraction of a second
-FLOOR_EVERY = 1.0  # s between the noise floor's updates
-FLOOR_SPAN = 30.0  # s of the window's latest readings it is estimated over
 PAD_DEAD = 20  # pad readings, all one value, that mark a sensor channel as not working
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
@@ -65,8 +63,8 @@ CAUSAL = {
               "is seen (offline: the whole log's events, and a retry ending at the apogee)",
     "model": "auto with an elevator runs the lumped and the full model side by side and gives at each step the one "
              "whose a_y innovations so far the offline rule keeps (offline: a correlation over the whole window)",
-    "measurement_noise": "its floor from the window's readings so far, each second (offline: the whole window's); before "
-                         "that, the flight's readings up to the window",
+    "measurement_noise": "its floor from the pad's readings, and the adapted noise starting from the flight's readings up "
+                         "to the window (offline: the whole window's readings)",
     "initial_state": "the altitude and its rate fitted to the readings from burnout up to the window's start (offline: "
                      "the window's first INITIAL_FIT s)",
     "altitude_delay": "a state throughout, starting at the boost fit's delay where that explains the climb (offline: "
@@ -247,7 +245,6 @@ class Online:
                                  for c in plan.channels])
         self.zcols = [self.col[c] for c in plan.channels]
         self.last_accel, self.to_apogee = t, False
-        self.next_floor, self.floors = t + FLOOR_EVERY, {}
         self.phase = "coast"
         self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
                        + (" and ".join(m.candidate.layout.model for m in self.models)))
@@ -308,29 +305,7 @@ class Online:
         self.steps += 1
         if not running:
             return self._diverged(t)
-        if t >= self.next_floor:
-            self._refloor(t)
         return True
-
-    def _refloor(self, t):
-        """The measurement noise's floor, per channel not given in the tuning file: the offline
-        estimate (:func:`.idplan._estimated_noise`) over the window's readings of the last
-        FLOOR_SPAN s, every FLOOR_EVERY s from FLOOR_EVERY into the window."""
-        self.next_floor = t + FLOOR_EVERY
-        s = self.models[0].stepper
-        k = s.k
-        tt = s.readings.t[:k]
-        lo = int(np.searchsorted(tt, t - FLOOR_SPAN))
-        for j, c in enumerate(self.plan.channels):
-            if self.plan.noise[c].source == "tuning":
-                continue
-            y = s.readings.Z[lo:k, j]
-            if np.isfinite(y).sum() < 10:
-                continue
-            sigma = idplan._estimated_noise(c, tt[lo:k], y)
-            self.floors[c] = sigma
-            for m in self.models:
-                m.stepper.noise.R_diag[j] = sigma**2
 
     def pick(self) -> _Model:
         """The model given now: the only one running, or the lumped one unless its a_y
@@ -420,11 +395,7 @@ class Online:
         end = float(t[-1])
         reason = self.plan.window.reason + "; end at " + (self.end_reason or "the end of the readings")
         r = s.readings
-        noise = {c: n if c not in self.floors else
-                 Noise(self.floors[c], n.unit, f"estimated from the window's readings, each second over the last {FLOOR_SPAN:g} s "
-                                               f"(the last estimate; it started at {n.sigma:.3g} {n.unit}, {n.source[10:]})")
-                 for c, n in self.plan.noise.items()}
-        plan = replace(self.plan, noise=noise, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
+        plan = replace(self.plan, window=Window(self.start, end, reason, self.burnout), t=t, Z=r.Z[:upto].copy(),
                              elevator=r.elevator[:upto].copy(), mass=r.mass[:upto].copy(), moved=r.manoeuvre[:upto].copy())
         cand = m.candidate
         outcome = Outcome(cand.layout, cand.x0, cand.sig0, cand.q, result, dict(self.plan.biases), {}, None)
@@ -488,19 +459,24 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
     noise, r_start = {}, []
     for c in channels:
         y = prefix.channels[c]
-        # The noise starts from the flight's readings so far: an accelerometer's since burnout
-        # (else the last second; it reads the motor's vibration), the barometer's wander since
-        # liftoff (its port's disturbances). From the window's first second on, the floor is
-        # the offline estimate over the window's readings so far (Online._refloor).
+        # The adapted noise starts from the flight's readings so far: an accelerometer's since
+        # burnout (else the last second; it reads the motor's vibration), the barometer's
+        # wander since liftoff (its port's disturbances). Its floor is the sensor's own noise,
+        # at rest on the pad, where the pad has ten readings; else the same flight estimate.
         if c == "altitude":
             coast = t >= liftoff
         else:
             coast = t > burnout if np.isfinite(y[t > burnout]).sum() >= 10 else t >= start - 1.0
         flying = idplan._estimated_noise(c, t[coast], y[coast])
+        since = "liftoff" if c == "altitude" else "burnout"
         if c in tuning.get("noise", {}):
             noise[c] = Noise(float(tuning["noise"][c]), UNITS[c], "tuning")
+        elif np.isfinite(y[pad]).sum() >= 10:
+            noise[c] = Noise(idplan._estimated_noise(c, t[pad], y[pad]), UNITS[c],
+                             f"estimated from the pad's readings (the adapted noise starts at {flying:.3g} {UNITS[c]}, from "
+                             f"the readings since {since})")
         else:
-            noise[c] = Noise(flying, UNITS[c], f"estimated from the readings since {'liftoff' if c == 'altitude' else 'burnout'}")
+            noise[c] = Noise(flying, UNITS[c], f"estimated from the readings since {since}")
         r_start.append(max(flying, noise[c].sigma) ** 2)
     biases = idplan._biases(prefix, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     biases = {c: Bias(STATE, b.value, b.std, b.source) if b.treatment == FIRST_PASS else b for c, b in biases.items()}

@@ -53,6 +53,7 @@ IGNITION = 2.0 * G0  # m/s²: a later motor burning
 IGNITION_HOLD = 0.2  # s it must last
 BOOST_STEP = 0.005  # s: the boost fit integrates at 200 Hz at most, so a 1 kHz stream's plan takes a fraction of a second
 PAD_DEAD = 20  # pad readings, all one value, that mark a sensor channel as not working
+ACCEL_SAME = 10  # readings of exactly one value (and ACCEL_SILENT s) that mean the accelerometer stopped
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
 PHASES = ("pad", "boost", "coast", "ended")
@@ -245,6 +246,7 @@ class Online:
                                  for c in plan.channels])
         self.zcols = [self.col[c] for c in plan.channels]
         self.last_accel, self.to_apogee = t, False
+        self.same = (np.nan, t, 0)  # (value, since, readings) of the accelerometer's latest run of one value
         self.phase = "coast"
         self._event(t, f"the window starts at {t:.2f} s: {plan.window.reason}; model "
                        + (" and ".join(m.candidate.layout.model for m in self.models)))
@@ -265,14 +267,28 @@ class Online:
             else:
                 r["ign"] = None
         if np.isfinite(ax):
-            self.last_accel = t
-        elif not self.to_apogee and t - self.last_accel >= ACCEL_SILENT and np.isfinite(values[self.col["altitude"]]):
-            # the logger stopped the accelerometer (its recovery state) while the barometer goes on
-            if self.last_accel >= self.start + MIN_WINDOW:
-                return self._stop(self.last_accel, f"the last accel_x reading at {self.last_accel:.2f} s",
-                                  drop_from=self.last_accel + 1e-9)
+            if ax != self.same[0]:
+                self.same = (ax, t, 0)
+            self.same = (ax, self.same[1], self.same[2] + 1)
+            if self.same[2] < ACCEL_SAME:
+                self.last_accel = t
+        # The logger stopped the accelerometer (its recovery state) while the barometer goes on:
+        # no reading for ACCEL_SILENT s, or one value repeated exactly that long (CATS zeroes it)
+        value, since_same, n_same = self.same
+        repeated = n_same >= ACCEL_SAME and t - since_same >= ACCEL_SILENT
+        if not self.to_apogee and (t - self.last_accel >= ACCEL_SILENT or repeated) \
+                and np.isfinite(values[self.col["altitude"]]):
+            last = self.last_accel if not repeated else since_same
+            stopped = f"the last accel_x reading at {last:.2f} s" if not repeated else \
+                f"accel_x repeating {value:g} m/s² from {last:.2f} s (the logger stopped it)"
+            if last >= self.start + MIN_WINDOW:
+                return self._stop(last, stopped, drop_from=last + (1e-9 if not repeated else 0.0))
             self.to_apogee = True
-            self._event(t, f"no accel_x reading since {self.last_accel:.2f} s: the altitude alone, to the apogee")
+            self._event(t, (f"no accel_x reading since {last:.2f} s" if not repeated else
+                            f"accel_x repeats {value:g} m/s² from {last:.2f} s") + ": the altitude alone, to the apogee")
+        if self.to_apogee:
+            values = values.copy()
+            values[self.col["accel_x"]] = np.nan
         if self.to_apogee and self.steps and self.climb_rate() < 0.0:
             return self._stop(t, f"the apogee, at {t:.2f} s (the accelerometer stopped at {self.last_accel:.2f} s)")
         if since > MAX_WINDOW:

@@ -100,7 +100,8 @@ def hour():
             next_mark += 600.0
         k += 1
     print(f"| {t_stream / 60:.0f} min | {session.online.phase} | {_rss_mb():.1f} |")
-    print(f"({k} lines in {time.perf_counter() - t0:.0f} s)")
+    o = session.online
+    print(f"({k} lines in {time.perf_counter() - t0:.0f} s; {o.steps} filter steps, window {o.start:.1f} s to {o.end_reason})")
 
 
 def main(argv):

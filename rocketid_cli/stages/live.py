@@ -39,8 +39,10 @@ DELIMITERS = (",", "\t", ";")
 FLUSH_EVERY = 1.0  # s between the Parquet parts
 TEXT_COLUMNS = ("model", "channels")  # the step table's text columns; the rest are numbers
 FALLBACK_SPAN = 1.0  # s of the stream's first readings over which a channel's column is decided
-LATENCY_BIN = 1e-6  # s: the latency histogram's resolution
-LATENCY_BINS = 200_000  # up to 0.2 s; slower steps count in the last bin (and the max)
+LATENCY_BIN = 1e-6  # s: the latency histogram's resolution up to LATENCY_FINE
+LATENCY_FINE = 0.05  # s
+LATENCY_COARSE = 1e-3  # s: its resolution beyond
+LATENCY_COARSE_BINS = 600_000  # up to 600 s
 
 
 # --- lines into readings ----------------------------------------------------------------------
@@ -156,12 +158,14 @@ class LineParser:
 # --- sources ----------------------------------------------------------------------------------
 
 def lines_stdin(stream=None):
-    """Yield the lines of standard input as they arrive; None where nothing came for 0.2 s."""
+    """Yield (line, the time it was read, time.perf_counter()) from standard input as lines
+    arrive; None where nothing came for 0.2 s."""
     stream = stream or sys.stdin
     try:
         fd = stream.fileno()
     except (AttributeError, OSError, ValueError):
-        yield from stream
+        for line in stream:
+            yield line, time.perf_counter()
         return
     buf = b""
     while True:
@@ -170,18 +174,20 @@ def lines_stdin(stream=None):
             yield None
             continue
         chunk = os.read(fd, 65536)
+        read_at = time.perf_counter()
         if not chunk:
             if buf:
-                yield buf.decode("utf-8", "replace")
+                yield buf.decode("utf-8", "replace"), read_at
             return
         buf += chunk
         *lines, buf = buf.split(b"\n")
         for raw in lines:
-            yield raw.decode("utf-8", "replace")
+            yield raw.decode("utf-8", "replace"), read_at
 
 
 def lines_follow(path: Path):
-    """Yield the lines of a file another program is still writing; None while none is new."""
+    """Yield (line, the time it was read) from a file another program is still writing; None
+    while nothing is new."""
     try:
         f = open(path, "rb")
     except OSError as exc:
@@ -194,31 +200,64 @@ def lines_follow(path: Path):
                 yield None
                 time.sleep(0.02)
                 continue
+            read_at = time.perf_counter()
             buf += chunk
             *lines, buf = buf.split(b"\n")
             for raw in lines:
-                yield raw.decode("utf-8", "replace")
+                yield raw.decode("utf-8", "replace"), read_at
+
+
+UDP_BUFFER = 8 << 20  # bytes asked of the kernel for the socket's receive buffer (it may give less)
 
 
 def lines_udp(port: int, host: str = "127.0.0.1"):
-    """Yield the lines of the UDP datagrams on ``port``; None where none came for 0.2 s."""
+    """Yield (line, the time its datagram was received) from the UDP datagrams on ``port``;
+    None where none came for 0.2 s. A thread of its own drains the socket into a queue, so a
+    burst of datagrams that comes while the filter works waits in memory, not in the
+    kernel's buffer, which would drop what does not fit."""
+    import queue
+    import threading
+
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_BUFFER)
+    except OSError:
+        pass
     try:
         sock.bind((host, port))
     except OSError as exc:
         sock.close()
         raise UsageError(f"--udp {port}: cannot listen on {host}:{port} ({exc.strerror})") from None
     sock.settimeout(0.2)
-    with sock:
-        while True:
+    inbox = queue.SimpleQueue()
+    stop = threading.Event()
+
+    def drain():
+        while not stop.is_set():
             try:
                 data, _ = sock.recvfrom(65536)
             except socket.timeout:
+                continue
+            except OSError:
+                return
+            inbox.put((data, time.perf_counter()))
+
+    reader = threading.Thread(target=drain, name="rocketid-udp", daemon=True)
+    reader.start()
+    try:
+        while True:
+            try:
+                data, received = inbox.get(timeout=0.2)
+            except queue.Empty:
                 yield None
                 continue
             for raw in data.split(b"\n"):
                 if raw.strip():
-                    yield raw.decode("utf-8", "replace")
+                    yield raw.decode("utf-8", "replace"), received
+    finally:
+        stop.set()
+        reader.join(timeout=1.0)
+        sock.close()
 
 
 def announce(lines, text):
@@ -295,24 +334,38 @@ class PartsWriter:
 
 
 class Latency:
-    """Per-step latency (reading arrived -> its line written) as a histogram: constant memory."""
+    """Per-step latency (reading arrived -> its line written) as histograms, constant memory:
+    LATENCY_BIN steps up to LATENCY_FINE s, then LATENCY_COARSE steps (a stream that falls
+    behind waits seconds)."""
 
     def __init__(self):
-        self.counts = np.zeros(LATENCY_BINS, dtype=np.int64)
+        self.fine = np.zeros(int(round(LATENCY_FINE / LATENCY_BIN)), dtype=np.int64)
+        self.coarse = np.zeros(LATENCY_COARSE_BINS, dtype=np.int64)
         self.max = 0.0
         self.n = 0
 
     def add(self, seconds: float) -> None:
-        self.counts[min(int(seconds / LATENCY_BIN), LATENCY_BINS - 1)] += 1
+        if seconds < LATENCY_FINE:
+            self.fine[int(seconds / LATENCY_BIN)] += 1
+        else:
+            self.coarse[min(int(seconds / LATENCY_COARSE), LATENCY_COARSE_BINS - 1)] += 1
         self.max = max(self.max, seconds)
         self.n += 1
+
+    def quantile(self, f: float) -> float:
+        """The ``f`` quantile (s), to the bin's upper edge."""
+        rank = f * self.n
+        c = np.cumsum(self.fine)
+        if c[-1] >= rank:
+            return float((np.searchsorted(c, rank) + 1) * LATENCY_BIN)
+        c2 = c[-1] + np.cumsum(self.coarse)
+        return float(min((np.searchsorted(c2, rank) + 1) * LATENCY_COARSE, self.max))
 
     def figures(self) -> dict:
         if self.n == 0:
             return {"steps": 0}
-        c = np.cumsum(self.counts)
-        q = lambda f: float((np.searchsorted(c, f * self.n) + 1) * LATENCY_BIN)  # noqa: E731
-        return {"steps": self.n, "p50_ms": 1e3 * q(0.5), "p99_ms": 1e3 * q(0.99), "max_ms": 1e3 * self.max}
+        return {"steps": self.n, "p50_ms": 1e3 * self.quantile(0.5), "p99_ms": 1e3 * self.quantile(0.99),
+                "max_ms": 1e3 * self.max}
 
 
 def _json_default(v):
@@ -462,8 +515,8 @@ class Session:
         self.writer.add(row)
 
     def run(self, lines) -> None:
-        """Feed every line of ``lines`` (None: nothing new yet) until the stream ends, or has
-        been idle for ``idle`` s."""
+        """Feed every line of ``lines`` (a line, or (line, the time.perf_counter() it arrived);
+        None: nothing new yet) until the stream ends, or has been idle for ``idle`` s."""
         quiet_since = time.monotonic()
         for line in lines:
             if line is None:
@@ -473,8 +526,9 @@ class Session:
                     self.writer.flush()
                 continue
             quiet_since = time.monotonic()
+            line, arrived = line if isinstance(line, tuple) else (line, time.perf_counter())
             try:
-                self.feed(line, time.perf_counter())
+                self.feed(line, arrived)
             except WorkFailed as exc:  # a divergence: the stream's result is that
                 self.error = exc
                 self._events()

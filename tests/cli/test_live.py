@@ -231,3 +231,22 @@ def test_on_a_terminal_live_shows_its_table_instead_of_the_lines(reference):
     text = shown.decode("utf-8", "replace")
     assert "rocketid live" in text and "parameter" in text and "cd0" in text
     assert '"kind"' not in text  # no NDJSON on a terminal
+
+
+def test_udp_faster_than_live_takes_it_loses_nothing(tmp_path):
+    # a 100 Hz flight at 50x real time: 5,000 datagrams a second, more than the filter takes;
+    # they wait in live's queue, not in the kernel's buffer, which would drop them
+    port = _free_port()
+    with open(tmp_path / "steps.ndjson", "w") as sink:
+        live = subprocess.Popen([*CMD, "live", "--udp", str(port), "--idle", "5"], stdout=sink, stderr=subprocess.PIPE,
+                                text=True)
+        _wait_for(live.stderr, "live: reading udp:")
+        sim = subprocess.run([*CMD, "simulate", "--stream", "--speed", "50", "--rate", "100", "--seed", "3", "--udp", str(port)],
+                             capture_output=True, text=True, timeout=300)
+        assert sim.returncode == 0, sim.stderr
+        sent = int(sim.stderr.split("streamed ")[1].split()[0])
+        _, err = live.communicate(timeout=300)
+    assert live.returncode == 0, err
+    final = _lines(True, (tmp_path / "steps.ndjson").read_text())
+    assert final["lines"] - final["repeated_headers"] == sent + 1, final
+    assert final["latency"]["max_ms"] >= final["latency"]["p99_ms"] >= final["latency"]["p50_ms"] > 0

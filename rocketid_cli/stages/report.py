@@ -75,6 +75,9 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
             "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_line(imeta),
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
+        "mode": ("causal (as rocketid live runs): each step's estimate from the readings up to it; what it decides "
+                 "differently from the offline mode is in the identification's metadata (causal.choices)"
+                 if imeta.get("causal") else "offline: the window, the noise and the first passes from the whole log"),
         "window": w, "converged_at": imeta.get("converged_at"), "converged_definition": imeta.get("converged_definition"),
         "parameters": imeta["parameters"], "biases": imeta.get("biases", {}), "delays": imeta.get("delays", {}),
         "high_correlations": imeta.get("high_correlations", []),

@@ -250,3 +250,21 @@ def test_udp_faster_than_live_takes_it_loses_nothing(tmp_path):
     final = _lines(True, (tmp_path / "steps.ndjson").read_text())
     assert final["lines"] - final["repeated_headers"] == sent + 1, final
     assert final["latency"]["max_ms"] >= final["latency"]["p99_ms"] >= final["latency"]["p50_ms"] > 0
+
+
+def test_run_causal_chains_to_a_report_that_says_it_is_causal(tmp_path):
+    done = subprocess.run([*CMD, "run", "--causal", "--out-dir", str(tmp_path), "--quiet"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "| identification | causal (as rocketid live runs)" in report
+    meta = json.loads(pq.read_schema(tmp_path / "identification.parquet").metadata[b"rocketid"])
+    assert meta["causal"]["lag_s"] == 0.0 and meta["window"]["reason"].startswith("start 0.5 s or more after burnout")
+
+
+@pytest.mark.parametrize("option", [["--start", "8"], ["--end", "30"], ["--smooth"]])
+def test_identify_causal_refuses_what_would_look_ahead(reference, tmp_path, option):
+    tel = reference["dir"] / "tel.parquet"
+    done = subprocess.run([*CMD, "identify", str(tel), "--causal", *option, "-o", str(tmp_path / "id.parquet")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not with --causal" in done.stderr
+    assert not (tmp_path / "id.parquet").exists()

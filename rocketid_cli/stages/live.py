@@ -62,6 +62,10 @@ class LineParser:
 
     def __init__(self, header: str, cmap: ColumnMap | None, source: str):
         self.source = source
+        first = header.split(None, 1)[0] if header.split() else ""
+        if first in ("TELEM", "CALL"):
+            raise UsageError(f"{source}: this is an AltOS telemetry record (.telem: the radio's packets as hex), which live "
+                             "does not decode; give it CSV lines (AltosUI's CSV export, or a program that writes them)")
         self.delimiter = next((d for d in DELIMITERS if d in header), None)
         names = _split(header.lstrip("#").strip(), self.delimiter)
         self.header = names

@@ -268,3 +268,8 @@ def test_identify_causal_refuses_what_would_look_ahead(reference, tmp_path, opti
                           capture_output=True, text=True)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "not with --causal" in done.stderr
     assert not (tmp_path / "id.parquet").exists()
+
+
+def test_an_altos_telemetry_record_is_named_and_refused():
+    done = subprocess.run([*CMD, "live"], input="TELEM 22a3050c0001\nTELEM 22a3050c0002\n", capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1 and "AltOS telemetry record" in done.stderr

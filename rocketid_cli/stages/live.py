@@ -48,7 +48,26 @@ LATENCY_COARSE_BINS = 600_000  # up to 600 s
 # --- lines into readings ----------------------------------------------------------------------
 
 def _split(line: str, delimiter: str | None) -> list:
+    """The fields of a CSV line (quoted ones as the csv module reads them), stripped."""
+    if delimiter and '"' in line:
+        import csv
+
+        try:
+            return [f.strip() for f in next(csv.reader([line], delimiter=delimiter, skipinitialspace=True))]
+        except (csv.Error, StopIteration):
+            return []
     return [f.strip() for f in (line.split(delimiter) if delimiter else line.split())]
+
+
+def _numeric(fields) -> bool:
+    """Whether a split line holds a number: a data row, never a header (as ingest reads one)."""
+    for f in fields:
+        try:
+            float(f)
+            return True
+        except ValueError:
+            continue
+    return False
 
 
 def _number(field: str) -> float:
@@ -68,6 +87,8 @@ class LineParser:
                              "does not decode; give it CSV lines (AltosUI's CSV export, or a program that writes them)")
         self.delimiter = next((d for d in DELIMITERS if d in header), None)
         names = _split(header.lstrip("#").strip(), self.delimiter)
+        while names and not names[-1]:  # a header that ends in a delimiter
+            names.pop()
         self.header = names
         index = {n: i for i, n in enumerate(names)}
         self.width = len(names)
@@ -119,13 +140,18 @@ class LineParser:
         self.specs[name] = self.fallbacks[name][:5]
 
     def is_header(self, line: str) -> bool:
-        return _split(line.lstrip("#").strip(), self.delimiter) == self.header
+        names = _split(line.lstrip("#").strip(), self.delimiter)
+        while names and not names[-1]:
+            names.pop()
+        return names == self.header
 
     def parse(self, line: str):
         """Return (time s, values in :attr:`channels` order), or None for a line that does not parse."""
         fields = _split(line, self.delimiter)
         if len(fields) != self.width:
-            return None
+            if len(fields) < self.width or any(fields[self.width:]):
+                return None
+            fields = fields[:self.width]  # trailing empty fields
         try:
             out = {}
             for name, (idx, weights, factor, scale, offset) in self.specs.items():
@@ -416,6 +442,7 @@ class Session:
         self.events_sent = 0
         self.error = None
         self.held = []  # readings held while the columns are decided (LineParser.fallbacks)
+        self.comments = []  # the # lines before the header
 
     def _write(self, obj):
         if self.emit is not None:
@@ -435,9 +462,18 @@ class Session:
         if not line:
             return
         if self.parser is None:
-            self._start(line)
-            return
-        if self.parser.is_header(line):
+            # The header, as ingest finds it: the first line that is not a # comment, or, where
+            # that is a data row, the last comment (AltOS writes its names as one)
+            if line.startswith("#"):
+                self.comments.append(line)
+                return
+            delimiter = next((d for d in DELIMITERS if d in line), None)
+            if self.comments and _numeric(_split(line, delimiter)):
+                self._start(self.comments[-1])
+            else:
+                self._start(line)
+                return
+        elif self.parser.is_header(line):
             self.headers += 1
             return
         if line.startswith("#"):

@@ -10,6 +10,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -273,3 +274,20 @@ def test_identify_causal_refuses_what_would_look_ahead(reference, tmp_path, opti
 def test_an_altos_telemetry_record_is_named_and_refused():
     done = subprocess.run([*CMD, "live"], input="TELEM 22a3050c0001\nTELEM 22a3050c0002\n", capture_output=True, text=True)
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "AltOS telemetry record" in done.stderr
+
+
+def test_a_vendor_csv_through_its_map_gives_what_ingest_then_identify_causal_give(tmp_path):
+    # the sample log: # comment lines, a quoted header, ms, ft, g, degrees and four fins
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "excited-50hz"
+    tel, ident, live_id = tmp_path / "tel.parquet", tmp_path / "id.parquet", tmp_path / "live.parquet"
+    for args in (["ingest", sample / "flight.csv", "--map", sample / "map.toml", "--vehicle", sample / "vehicle.toml", "-o", tel],
+                 ["identify", tel, "--causal", "-o", ident]):
+        done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    with open(sample / "flight.csv") as stream:
+        done = subprocess.run([*CMD, "live", "--map", str(sample / "map.toml"), "--vehicle", str(sample / "vehicle.toml"),
+                               "-o", str(live_id), "--quiet"], stdin=stream, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    a, b = (json.loads(pq.read_schema(f).metadata[b"rocketid"])["parameters"] for f in (live_id, ident))
+    for p in b:
+        assert a[p]["value"] == pytest.approx(b[p]["value"], rel=1e-9), p

@@ -291,3 +291,26 @@ def test_a_vendor_csv_through_its_map_gives_what_ingest_then_identify_causal_giv
     a, b = (json.loads(pq.read_schema(f).metadata[b"rocketid"])["parameters"] for f in (live_id, ident))
     for p in b:
         assert a[p]["value"] == pytest.approx(b[p]["value"], rel=1e-9), p
+
+
+def test_a_crash_loses_at_most_the_last_second_of_steps(reference, tmp_path):
+    # SIGKILL, which no handler sees: the part files written each second are what is left,
+    # readable as one table
+    lines = _csv(reference["telemetry"])
+    log = tmp_path / "telemetry.csv"
+    log.write_text("\n".join(lines) + "\n")
+    steps = tmp_path / "steps.parquet"
+    out = tmp_path / "steps.ndjson"
+    with open(out, "w") as sink:
+        live = subprocess.Popen([*CMD, "live", "--follow", str(log), "--parquet", str(steps), "--idle", "60"],
+                                stdout=sink, stderr=subprocess.DEVNULL, text=True)
+        t0 = time.monotonic()
+        while out.read_text().count('"kind":"step"') < reference["steps"] and time.monotonic() - t0 < 50:
+            time.sleep(0.2)
+        time.sleep(1.5)  # the stream is over; live waits for more, having written its last part
+        live.kill()
+        live.wait(timeout=60)
+    seen = sum(1 for r in _lines(text=out.read_text()) if r.get("kind") == "step")
+    assert not steps.exists()
+    table = pq.read_table(tmp_path / "steps.parquet.parts")
+    assert table.num_rows == seen  # the whole window, its last second included: live flushes while it waits

@@ -50,7 +50,7 @@ def latency(rate):
     sim = simulate.simulate(default_vehicle(), seed=3, rate_hz=rate)
     names, data = _lines(sim.columns)
     text = [_fmt(r) for r in data]
-    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None, rate=rate)
+    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None)
     session.feed(",".join(names), time.perf_counter())
     t0 = time.perf_counter()
     for line in text:
@@ -72,7 +72,7 @@ def hour():
     names, flight = _lines(sim.columns)
     rng = np.random.default_rng(0)
     pad_row, last = flight[0].copy(), flight[-1].copy()
-    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None, rate=rate)
+    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None)
     session.feed(",".join(names), time.perf_counter())
     pad_s, total_s = 1800.0, 3600.0
     n_pad = int(pad_s * rate)

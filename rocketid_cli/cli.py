@@ -493,7 +493,6 @@ def live(
     parquet: Optional[Path] = typer.Option(None, "--parquet", metavar="FILE", help="Also keep every step in this Parquet file (a part beside it each second)."),
     output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="FILE", help="Write the identification table at the stream's end, as identify --causal does."),
     idle: Optional[float] = typer.Option(None, "--idle", metavar="S", help="End the stream after S s without a line (default: 10 s with --follow or --udp; standard input ends at its end)."),
-    rate: float = typer.Option(100.0, "--rate", metavar="HZ", help="The stream's expected rate, to size its buffers (default 100 Hz)."),
     warm_only: bool = typer.Option(False, "--warm", metavar="", help="Load (or compile) the filter's kernels and exit."),
     quiet: bool = QuietOpt,
     debug: bool = DebugOpt,
@@ -556,7 +555,7 @@ def live(
 
         inputs = ([input_record(vehicle)] if vehicle is not None else []) + ([input_record(tuning)] if tuning else [])
         with (LiveView(sys.stdout) if view_on else nullcontext()) as view:
-            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, rate, note)
+            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, note=note)
             try:
                 session.run(lines)
             except KeyboardInterrupt:  # the way a UDP or followed stream is ended: the result stands

@@ -18,8 +18,10 @@ finished log, which runs this same code).
   so far.
 - ``ended``: after the next motor's ignition (a_x over 2 g for 0.2 s), an ejection shock (|a_x|
   over CHUTE_LOAD once the estimated climb rate is under g CHUTE_BEFORE_APOGEE), the speed
-  channel under SLOW_SPEED, or a divergence past the apogee (the estimates up to where the
-  innovations grew stand, as offline where a window runs on into the descent).
+  channel under SLOW_SPEED, an accelerometer that goes silent, or repeats one value exactly,
+  for ACCEL_SILENT s while the altitude goes on (a logger's recovery state), a divergence past
+  the apogee (the estimates up to where the innovations grew stand, as offline where a window
+  runs on into the descent), or MAX_WINDOW s.
 
 A divergence before the apogee stops the run with the offline message (exit 1).
 """
@@ -56,18 +58,17 @@ PAD_DEAD = 20  # pad readings, all one value, that mark a sensor channel as not 
 ACCEL_SAME = 10  # readings of exactly one value (and ACCEL_SILENT s) that mean the accelerometer stopped
 ACCEL_SILENT = 1.0  # s without an accel_x reading, the altitude still coming, that means the logger stopped it
 MAX_WINDOW = 300.0  # s: the window ends here; it keeps every step, about a kilobyte each
-PHASES = ("pad", "boost", "coast", "ended")
 
 # What the causal mode does where the offline mode looks ahead, by the offline step.
 CAUSAL = {
-    "window": "starts once the burnout is decided, BURNOUT_CONFIRM s after a_x turns negative; ends at an event as it "
-              "is seen (offline: the whole log's events, and a retry ending at the apogee)",
+    "window": f"starts once the burnout is decided, {BURNOUT_CONFIRM:g} s after a_x turns negative; ends at an event as "
+              "it is seen (offline: the whole log's events, and a retry ending at the apogee)",
     "model": "auto with an elevator runs the lumped and the full model side by side and gives at each step the one "
              "whose a_y innovations so far the offline rule keeps (offline: a correlation over the whole window)",
     "measurement_noise": "its floor from the pad's readings, and the adapted noise starting from the flight's readings up "
                          "to the window (offline: the whole window's readings)",
     "initial_state": "the altitude and its rate fitted to the readings from burnout up to the window's start (offline: "
-                     "the window's first INITIAL_FIT s)",
+                     f"the window's first {INITIAL_FIT:g} s)",
     "altitude_delay": "a state throughout, starting at the boost fit's delay where that explains the climb (offline: "
                       "a first pass decides whether to keep it, and the boost's delay is taken out of the readings)",
     "accel_y_bias": "a state throughout where the pad does not measure it (offline: a first pass's estimate is removed)",
@@ -153,6 +154,11 @@ class Online:
             self._watch_liftoff(t, ax)
         elif self.phase == "boost":
             self.rows.append((t, values))
+            if t - self.liftoff > MAX_WINDOW:  # (the readings kept for the plan would grow without end)
+                self.phase, self.end_reason = "ended", f"no burnout within {MAX_WINDOW:g} s of liftoff"
+                self.rows.clear()
+                self._event(t, self.end_reason)
+                return False
             return self._watch_burnout(t, ax)
         elif self.phase == "coast":
             return self._coast(t, values, ax)
@@ -393,7 +399,8 @@ class Online:
         applied; raise WorkFailed where the stream never reached a window or a guard refuses."""
         if not self.models:
             where = {"pad": "no liftoff was seen (a_x never over 2 g for 0.2 s)",
-                     "boost": "the burnout was not decided (a_x never under zero for 0.3 s and then 1 s more)"}[self.phase]
+                     "boost": "the burnout was not decided (a_x never under zero for 0.3 s and then 1 s more)",
+                     "ended": self.end_reason}[self.phase]
             raise WorkFailed(f"no window to identify: {where}; no output written", file=self.source)
         m = self.pick()
         s = m.stepper

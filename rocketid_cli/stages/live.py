@@ -423,14 +423,13 @@ class Session:
     """One stream through :class:`.causal.Online` (module docstring)."""
 
     def __init__(self, vehicle, tuning, cmap, model="auto", estimate_bias=None, source="<stdin>", parquet=None,
-                 emit=None, view=None, idle=None, rate=100.0, note=None):
+                 emit=None, view=None, idle=None, note=None):
         self.vehicle, self.tuning, self.cmap = vehicle, tuning, cmap
         self.model, self.estimate_bias, self.source = model, estimate_bias, source
         self.parquet_path = parquet
         self.emit = emit  # callable(str line) or None
         self.view = view  # callable(record dict) or None
         self.idle = idle
-        self.rate = rate
         self.note = note  # said on stderr once the header is read
         self.parser = None
         self.online = None
@@ -451,7 +450,7 @@ class Session:
     def _start(self, header: str):
         self.parser = LineParser(header, self.cmap, self.source)
         self.online = causal.Online(self.vehicle, self.tuning, self.parser.channels, self.model, self.estimate_bias,
-                                    self.source, history=True, rate=self.rate)
+                                    self.source)
         if self.note:
             print(self.note, file=sys.stderr, flush=True)
 

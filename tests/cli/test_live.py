@@ -121,7 +121,7 @@ def test_simulate_stream_into_live_over_udp(reference, tmp_path):
     _same_estimates(final, reference["meta"])
 
 
-def test_a_lossy_link_with_repeats_garbage_and_a_pause_still_identifies(reference, tmp_path):
+def test_a_lossy_link_with_repeats_reordering_garbage_and_a_pause_still_identifies(reference, tmp_path):
     frame = reference["telemetry"]
     t = frame["time"].to_numpy()
     keep = np.ones(t.size, dtype=bool)
@@ -134,6 +134,10 @@ def test_a_lossy_link_with_repeats_garbage_and_a_pause_still_identifies(referenc
     garbage = ["x,y,z", "\x00\x01\x02", "12.5,,,,", "1,2,3,4,5,6,7,8,9,10,11,12", "nan-line", "time,alt",
                "3.0e,4", "--", "%%%", ";", "1e309,,,", "inf", "garbage from a noisy link", "0x3f", "{}"]
     out = list(lines)
+    swapped = [40, 120, 200, 280, 330]  # datagrams that came out of order: the later one first
+    for i in swapped:
+        out[i], out[i + 1] = out[i + 1], out[i]
+    repeats = [i for i in repeats if not any(abs(i - j) <= 2 for j in swapped)]
     for i in reversed(repeats):
         out.insert(i + 1, out[i])
     for j, g in zip(sorted(rng.choice(np.arange(5, len(out)), len(garbage), replace=False), reverse=True), garbage):
@@ -149,6 +153,7 @@ def test_a_lossy_link_with_repeats_garbage_and_a_pause_still_identifies(referenc
     final = _lines(True, stdout)
     assert final["garbage"] == len(garbage)
     assert final["passed_over"]["duplicate"] == len(repeats)
+    assert final["passed_over"]["late"] == len(swapped)
     # within the clean causal run's sigma
     for p, est in reference["meta"]["parameters"].items():
         if p.startswith(("bias_", "delay_")):

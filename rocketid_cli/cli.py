@@ -528,6 +528,8 @@ def live(
         if follow is not None and udp is not None:
             raise UsageError("--follow and --udp: give one source")
         refuse_overwrite([output, parquet], [follow, vehicle, tuning, map_file])
+        if output is not None and parquet is not None and Path(output).resolve() == Path(parquet).resolve():
+            raise UsageError(f"--parquet and -o: both are {output}; give the steps and the identification table a file each")
         note = None
         if vehicle is None:
             v = default_vehicle()
@@ -558,6 +560,12 @@ def live(
             session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, note=note)
             try:
                 session.run(lines)
+            except Exception:
+                if not interrupt.requested():  # (a Ctrl-C inside compiled code comes back as its error)
+                    raise
+                interrupt.clear()
+                if not quiet:
+                    print("live: stopped by Ctrl-C; closing the stream", file=sys.stderr)
             except KeyboardInterrupt:  # the way a UDP or followed stream is ended: the result stands
                 interrupt.clear()
                 if not quiet:

@@ -583,6 +583,7 @@ class Session:
         final = {"kind": "final", "lines": self.lines, "garbage": self.garbage, "repeated_headers": self.headers,
                  "latency": self.latency.figures(), "parquet_rows": rows}
         if self.online is not None:
+            final["format"] = self.parser.format
             final["passed_over"] = dict(self.online.dropped)
             final["out_of_range"] = self.parser.out_of_range
             final["phase"] = self.online.phase

@@ -292,10 +292,10 @@ class Online:
             self.to_apogee = True
             self._event(t, (f"no accel_x reading since {last:.2f} s" if not repeated else
                             f"accel_x repeats {value:g} m/s² from {last:.2f} s") + ": the altitude alone, to the apogee")
-            when = (f"stopped {last - self.start:.2f} s into the window (at {last:.2f} s)" if last > self.start else
-                    "has no reading in the window")
-            self.notes.append(f"the accelerometer {when}: from "
-                              "then on the drag rests on the altitude alone, which does not measure the horizontal speed, so "
+            when = (f"stopped {last - self.start:.2f} s into the window (at {last:.2f} s): from then on"
+                    if last > self.start else "has no reading in the window:")
+            self.notes.append(f"the accelerometer {when} "
+                              "the drag rests on the altitude alone, which does not measure the horizontal speed, so "
                               "it leans on the start's flight path and the barometer's noise, both taken from the readings "
                               "before the window; read it as weak")
         if self.to_apogee:

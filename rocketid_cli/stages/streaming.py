@@ -8,6 +8,7 @@ UDP the header is sent again every HEADER_EVERY s of stream, for a receiver that
 
 from __future__ import annotations
 
+import os
 import socket
 import sys
 import time
@@ -56,10 +57,9 @@ def stream(columns: dict, speed: float = 1.0, udp: int | None = None, host: str 
             send(",".join(_format(v) for v in row))
             sent += 1
     except BrokenPipeError:
-        try:
-            sys.stdout = None  # (the interpreter's own flush at exit would complain again)
-        except Exception:
-            pass
+        # the reader is gone: what is still buffered goes nowhere (Python's own advice, so that
+        # the interpreter's flush at exit does not raise again)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), out.fileno())
     finally:
         if sock is not None:
             sock.close()

@@ -431,13 +431,17 @@ class Online:
         out = idresult.build(plan, outcome, None, vehicle_meta, settings)
         meta = out.metadata
         if len(self.models) == 2:
-            rms = {mm.candidate.layout.model: float(mm.ay_rms()) for mm in self.models}
+            rms = {mm.candidate.layout.model: _num(mm.ay_rms()) for mm in self.models}
             failed = [mm for mm in self.models if mm.failed is not None]
-            meta["model_reason"] = ("auto: an elevator channel, so the lumped and the full model ran side by side; "
-                                    + (f"the {failed[0].candidate.layout.model} model diverged ({failed[0].failed}), so the "
-                                       f"{m.candidate.layout.model} model" if failed else
-                                       f"the lumped model's a_y innovations are {rms['lumped'] / rms['full']:.2f} times the "
-                                       f"full model's RMS after {COMPARE_AFTER:g} s, so the {m.candidate.layout.model} model"))
+            if failed:
+                why = f"the {failed[0].candidate.layout.model} model diverged ({failed[0].failed}), so the {m.candidate.layout.model} model"
+            elif None in rms.values():
+                why = (f"the window is shorter than the {COMPARE_AFTER:g} s after which their a_y innovations are compared, "
+                       "so the lumped model")
+            else:
+                why = (f"the lumped model's a_y innovations are {rms['lumped'] / rms['full']:.2f} times the full model's RMS "
+                       f"after {COMPARE_AFTER:g} s, so the {m.candidate.layout.model} model")
+            meta["model_reason"] = "auto: an elevator channel, so the lumped and the full model ran side by side; " + why
             meta["model_comparison"] = {"accel_y_innovation_rms": rms, "threshold": LUMPED_FIT}
         if getattr(self, "diverged_after_apogee", None):
             why, when = self.diverged_after_apogee

@@ -319,3 +319,29 @@ def test_a_crash_loses_at_most_the_last_second_of_steps(reference, tmp_path):
     assert not steps.exists()
     table = pq.read_table(tmp_path / "steps.parquet.parts")
     assert table.num_rows == seen  # the whole window, its last second included: live flushes while it waits
+
+
+def test_live_lines_equal_identify_causal_on_the_telemetry_cut_at_their_step(reference, tmp_path):
+    # what the issue checks, through both command lines: live's line at a step, and the
+    # identification identify --causal writes from the telemetry file cut at that step
+    import pyarrow as pa
+
+    live = subprocess.run([*CMD, "live", "--quiet"], input="\n".join(_csv(reference["telemetry"])) + "\n",
+                          capture_output=True, text=True, timeout=300)
+    assert live.returncode == 0, live.stderr
+    steps = {r["time"]: r for r in _lines(text=live.stdout) if r.get("kind") == "step"}
+    table = pq.read_table(reference["dir"] / "tel.parquet")
+    t = table["time"].to_numpy()
+    for at in (12.0, 25.0, 40.0):
+        cut = int(np.searchsorted(t, at))
+        part = tmp_path / f"cut{cut}.parquet"
+        pq.write_table(pa.Table.from_batches(table.slice(0, cut + 1).to_batches(), table.schema), part)
+        ident = tmp_path / f"id{cut}.parquet"
+        done = subprocess.run([*CMD, "identify", str(part), "--causal", "-o", str(ident), "--quiet"], capture_output=True,
+                              text=True)
+        assert done.returncode == 0, done.stderr
+        meta = json.loads(pq.read_schema(ident).metadata[b"rocketid"])
+        want = steps[float(t[cut])]
+        assert meta["model"] == want["model"]
+        for p, est in meta["parameters"].items():
+            assert [est["value"], est["std"]] == pytest.approx(want["parameters"][p], rel=1e-9, abs=1e-12), (at, p)

@@ -485,7 +485,7 @@ def live(
     follow: Optional[Path] = typer.Option(None, "--follow", metavar="FILE", help="Read a file another program is still writing (default: standard input)."),
     udp: Optional[int] = typer.Option(None, "--udp", metavar="PORT", help="Read UDP datagrams on this port, one CSV line each."),
     host: str = typer.Option("127.0.0.1", "--host", metavar="ADDR", help="The address --udp listens on (0.0.0.0: every interface)."),
-    map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map for a logger's own columns (default: the contract's columns)."),
+    map_file: Optional[Path] = typer.Option(None, "--map", metavar="MAP.toml", help="Column map for a logger's own columns (default: the contract's columns, or a header ingest recognises)."),
     vehicle: Optional[Path] = typer.Option(None, "--vehicle", metavar="VEHICLE.toml", help="Vehicle TOML (default: the bundled sample vehicle, with a note)."),
     model: str = typer.Option("auto", "--model", metavar="MODEL", help="auto, full, lumped or drag (see identify --help)."),
     estimate_bias: Optional[bool] = typer.Option(None, "--estimate-bias/--no-estimate-bias", metavar="", help="Sensor bias and delay states (default: where observable)."),

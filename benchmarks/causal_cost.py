@@ -61,23 +61,9 @@ def _independent():
 
 
 def _real():
-    from tests.real.test_real_flights import CASES, LOGS, loaded_drag, run_case
+    from benchmarks.real_logs import print_rows
 
-    if not LOGS.is_dir():
-        print(f"({LOGS} is not here: the real logs are skipped)")
-        return
-    for name in CASES:
-        cells = []
-        for extra in ((), ("--causal",)):
-            with tempfile.TemporaryDirectory() as d:
-                out = Path(d) / "out"
-                done = run_case(name, out, extra)
-                if done.returncode:
-                    cells.append(f"exit {done.returncode}: {done.stderr.strip().splitlines()[-1][:100]}")
-                    continue
-                cd, team, _ = loaded_drag(out, name)
-                cells.append(f"{cd:.3f}" + (f" ({cd / team:.2f})" if team else ""))
-        print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+    print_rows([(), ("--causal",)])
 
 
 def main(argv):

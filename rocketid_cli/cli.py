@@ -492,6 +492,7 @@ def live(
     tuning: Optional[Path] = typer.Option(None, "--tuning", metavar="TUNING.toml", help="Tuning TOML, as identify takes it."),
     parquet: Optional[Path] = typer.Option(None, "--parquet", metavar="FILE", help="Also keep every step in this Parquet file (a part beside it each second)."),
     output: Optional[Path] = typer.Option(None, "--output", "-o", metavar="FILE", help="Write the identification table at the stream's end, as identify --causal does."),
+    telemetry: Optional[Path] = typer.Option(None, "--telemetry", metavar="FILE", help="Also write the readings taken as a telemetry table (with -o, reconstruct and report take the pair)."),
     idle: Optional[float] = typer.Option(None, "--idle", metavar="S", help="End the stream after S s without a line (default: 10 s with --follow or --udp; standard input ends at its end)."),
     warm_only: bool = typer.Option(False, "--warm", metavar="", help="Load (or compile) the filter's kernels and exit."),
     quiet: bool = QuietOpt,
@@ -527,9 +528,10 @@ def live(
             return
         if follow is not None and udp is not None:
             raise UsageError("--follow and --udp: give one source")
-        refuse_overwrite([output, parquet], [follow, vehicle, tuning, map_file])
-        if output is not None and parquet is not None and Path(output).resolve() == Path(parquet).resolve():
-            raise UsageError(f"--parquet and -o: both are {output}; give the steps and the identification table a file each")
+        refuse_overwrite([output, parquet, telemetry], [follow, vehicle, tuning, map_file])
+        given = [p for p in (output, parquet, telemetry) if p is not None]
+        if len({Path(p).resolve() for p in given}) < len(given):
+            raise UsageError("-o, --parquet and --telemetry: two of them name one file; give each its own")
         note = None
         if vehicle is None:
             v = default_vehicle()
@@ -557,7 +559,8 @@ def live(
 
         inputs = ([input_record(vehicle)] if vehicle is not None else []) + ([input_record(tuning)] if tuning else [])
         with (LiveView(sys.stdout) if view_on else nullcontext()) as view:
-            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, note=note)
+            session = stage.Session(v, tune, cmap, model, estimate_bias, source, parquet, emit, view, wait, note=note,
+                                    telemetry=telemetry)
             try:
                 session.run(lines)
             except Exception:
@@ -578,7 +581,8 @@ def live(
                   f"{final['window']['end']:.2f} s ({final['model']}); latency p50 {lat.get('p50_ms', float('nan')):.3f} ms, "
                   f"p99 {lat.get('p99_ms', float('nan')):.3f} ms, max {lat.get('max_ms', float('nan')):.3f} ms; "
                   f"{final['garbage']} garbage lines, {sum(final.get('passed_over', {}).values())} late or repeated"
-                  + (f"; wrote {output}" if output else "") + (f"; wrote {parquet}" if parquet and final["parquet_rows"] else ""),
+                  + (f"; wrote {output}" if output else "") + (f"; wrote {parquet}" if parquet and final["parquet_rows"] else "")
+                  + (f"; wrote {telemetry}" if telemetry and final.get("telemetry_rows") else ""),
                   file=sys.stderr)
 
     _guard(debug, work)

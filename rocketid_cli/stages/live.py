@@ -337,6 +337,19 @@ class PartsWriter:
         self.n += 1
         self.rows = []
 
+    def collect(self) -> dict:
+        """Every row so far, as numpy columns (the parts read back); the parts stay until :meth:`discard`."""
+        import pyarrow.parquet as pq
+
+        self.flush()
+        tables = [pq.read_table(f) for f in sorted(self.parts.glob("part-*.parquet"))] if self.n else []
+        return {c: np.concatenate([tb.column(c).to_numpy(zero_copy_only=False) for tb in tables]) if tables
+                else np.zeros(0) for c in self.columns}
+
+    def discard(self) -> None:
+        if self.parts.exists():
+            shutil.rmtree(self.parts)
+
     def close(self) -> int:
         """Join the parts into the file; return the rows written."""
         import pyarrow.parquet as pq
@@ -423,7 +436,7 @@ class Session:
     """One stream through :class:`.causal.Online` (module docstring)."""
 
     def __init__(self, vehicle, tuning, cmap, model="auto", estimate_bias=None, source="<stdin>", parquet=None,
-                 emit=None, view=None, idle=None, note=None):
+                 emit=None, view=None, idle=None, note=None, telemetry=None):
         self.vehicle, self.tuning, self.cmap = vehicle, tuning, cmap
         self.model, self.estimate_bias, self.source = model, estimate_bias, source
         self.parquet_path = parquet
@@ -431,6 +444,8 @@ class Session:
         self.view = view  # callable(record dict) or None
         self.idle = idle
         self.note = note  # said on stderr once the header is read
+        self.telemetry_path = telemetry  # where the readings taken are written as a telemetry table, at the end
+        self.tel_writer = None
         self.parser = None
         self.online = None
         self.writer = None
@@ -517,6 +532,12 @@ class Session:
 
     def _take(self, t, values, arrived):
         online = self.online
+        if self.telemetry_path is not None and t > online.last_t:  # (the readings the engine takes)
+            if self.tel_writer is None:
+                self.tel_writer = PartsWriter(self.telemetry_path, ["time", *self.parser.channels])
+            row = dict(zip(self.parser.channels, values.tolist()))
+            row["time"] = t
+            self.tel_writer.add(row)
         stepped = online.push(t, values)
         self._events()
         if stepped:
@@ -573,6 +594,25 @@ class Session:
                 self._events()
                 return
 
+    def _write_telemetry(self) -> int:
+        """Write the readings taken as a telemetry table (the contract's, as ingest writes one);
+        return its rows. Written whatever the identification's outcome: the flight's record."""
+        from ..core import events
+        from ..tables import write_table
+
+        columns = self.tel_writer.collect()
+        t = columns["time"]
+        apogee_time, apogee = events.detect_apogee(t, columns["altitude"])
+        online = self.online
+        meta = {"source_format": self.parser.format, "column_map": self.cmap.source if self.cmap else None,
+                "liftoff_time": online.liftoff, "burnout_time": online.burnout, "apogee_time": apogee_time, "apogee": apogee,
+                "rows_written": int(t.size), "gaps": [{"start": a, "end": b, "duration": b - a} for a, b in events.find_gaps(t)],
+                "warnings": list(online.notes), "vehicle": self.vehicle.to_metadata()}
+        write_table(self.telemetry_path, {c: v for c, v in columns.items() if c == "time" or np.isfinite(v).any()},
+                    "telemetry", "live", {"source": self.source}, [], meta)
+        self.tel_writer.discard()
+        return int(t.size)
+
     def close(self, table=None, inputs=()):
         """Close the outputs and identify over the window seen, as ``identify --causal`` does
         (its table to ``table``, where given); return (the final record, the IdentifyResult).
@@ -582,6 +622,11 @@ class Session:
         rows = self.writer.close() if self.writer is not None else 0
         final = {"kind": "final", "lines": self.lines, "garbage": self.garbage, "repeated_headers": self.headers,
                  "latency": self.latency.figures(), "parquet_rows": rows}
+        if self.tel_writer is not None:
+            final["telemetry_rows"] = self._write_telemetry()
+            from ..tables import input_record
+
+            inputs = [input_record(self.telemetry_path), *inputs]
         if self.online is not None:
             final["format"] = self.parser.format
             final["passed_over"] = dict(self.online.dropped)

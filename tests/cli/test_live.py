@@ -345,3 +345,21 @@ def test_live_lines_equal_identify_causal_on_the_telemetry_cut_at_their_step(ref
         assert meta["model"] == want["model"]
         for p, est in meta["parameters"].items():
             assert [est["value"], est["std"]] == pytest.approx(want["parameters"][p], rel=1e-9, abs=1e-12), (at, p)
+
+
+def test_live_telemetry_and_identification_chain_to_reconstruct_and_report(tmp_path):
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
+    tel, ident = tmp_path / "tel.parquet", tmp_path / "id.parquet"
+    with open(sample / "flight.csv") as stream:
+        done = subprocess.run([*CMD, "live", "--map", str(sample / "map.toml"), "--vehicle", str(sample / "vehicle.toml"),
+                               "-o", str(ident), "--telemetry", str(tel), "--quiet"], stdin=stream, capture_output=True,
+                              text=True)
+    assert done.returncode == 0, done.stderr
+    final = _lines(True, done.stdout)
+    assert final["telemetry_rows"] == pq.read_table(tel).num_rows > final["latency"]["steps"]
+    assert not (tmp_path / "tel.parquet.parts").exists()
+    for args in (["reconstruct", tel, ident, "-o", tmp_path / "rec.parquet"],
+                 ["report", tel, ident, tmp_path / "rec.parquet", "-o", tmp_path / "report.md"]):
+        done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    assert "| identification | causal" in (tmp_path / "report.md").read_text()

@@ -47,7 +47,7 @@ from . import idguards, idplan, idresult
 from .idchoice import ModelChoice, Window, table_priors
 from .idpasses import Outcome
 from .idplan import FIRST_PASS, REMOVED, STATE, Bias, Noise, Plan
-from .idread import MEASURED, UNITS, Flight
+from .idread import _READ, MEASURED, UNITS, Flight
 
 LIVE_PAD = 30.0  # s of readings kept on the pad before liftoff
 BURNOUT_CONFIRM = 1.0  # s after a_x turns negative that the burnout is decided
@@ -590,7 +590,7 @@ def _dead_on_the_pad(prefix, pad) -> dict:
 
 def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, progress=None) -> Online:
     """Feed a finished log's readings to :class:`Online` in order; return it (for :meth:`Online.finish`)."""
-    columns = tuple(c for c in idplan_read_order() if flight.has(c))
+    columns = tuple(c for c in _READ if flight.has(c))
     online = Online(vehicle, tuning, columns, model, estimate_bias, flight.path)
     Y = np.column_stack([flight.channels[c] for c in columns])
     K = flight.time.size
@@ -601,11 +601,6 @@ def run_file(flight: Flight, vehicle, tuning, model="auto", estimate_bias=None, 
         if progress is not None and k % 200 == 199:
             progress((k + 1) / K, f"t = {flight.time[k]:.1f} s")
     return online
-
-
-def idplan_read_order():
-    from .idread import _READ
-    return _READ
 
 
 def preload() -> None:

@@ -571,11 +571,13 @@ def causal_plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan,
 
 
 def _dead_on_the_pad(prefix, pad) -> dict:
-    """{channel: why} for the optional sensor channels the pad shows are not working (the
+    """{channel: why} for the optional inertial channels the pad shows are not working (the
     offline ingest finds them over the whole flight): one that reads exactly one value over
-    PAD_DEAD readings, and a gyro that reads more than twice a gyro's bias limit at rest."""
+    PAD_DEAD readings (a working accelerometer or gyro shows its noise at rest, where an
+    attitude or speed estimate may well hold still), and a gyro that reads more than twice a
+    gyro's bias limit at rest."""
     dead = {}
-    for c in ("accel_y", "pitch_rate", "pitch", "alpha", "velocity"):
+    for c in ("accel_y", "pitch_rate"):
         if not prefix.has(c):
             continue
         y = prefix.channels[c][pad]

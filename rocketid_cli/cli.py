@@ -515,7 +515,7 @@ def live(
         from . import interrupt
         from .colmap import load_map
         from .errors import UsageError
-        from .stages import live as stage
+        from .stages import live as stage, livein
         from .stages.causal import preload
         from .stages.idtuning import load_tuning
         from .tables import input_record, refuse_overwrite
@@ -543,14 +543,14 @@ def live(
         tune = load_tuning(tuning)
         source = str(follow) if follow is not None else (f"udp:{host}:{udp}" if udp is not None else "<stdin>")
         if follow is not None:
-            lines = stage.lines_follow(follow)
+            lines = livein.lines_follow(follow)
         elif udp is not None:
-            lines = stage.lines_udp(udp, host)
+            lines = livein.lines_udp(udp, host)
         else:
-            lines = stage.lines_stdin()
+            lines = livein.lines_stdin()
         wait = idle if idle is not None else (10.0 if follow is not None or udp is not None else None)
         if not quiet and (follow is not None or udp is not None):
-            lines = stage.announce(lines, f"live: reading {source}" + (f" (ends after {wait:g} s without a line)" if wait else ""))
+            lines = livein.announce(lines, f"live: reading {source}" + (f" (ends after {wait:g} s without a line)" if wait else ""))
         view_on = not quiet and sys.stdout.isatty()
         emit = None if view_on else (lambda line: (sys.stdout.write(line + "\n"), sys.stdout.flush()))
         from contextlib import nullcontext
@@ -563,13 +563,9 @@ def live(
                                     telemetry=telemetry)
             try:
                 session.run(lines)
-            except Exception:
-                if not interrupt.requested():  # (a Ctrl-C inside compiled code comes back as its error)
-                    raise
-                interrupt.clear()
-                if not quiet:
-                    print("live: stopped by Ctrl-C; closing the stream", file=sys.stderr)
-            except KeyboardInterrupt:  # the way a UDP or followed stream is ended: the result stands
+            except (KeyboardInterrupt, Exception) as exc:  # Ctrl-C ends a UDP or followed stream: the result stands
+                if not isinstance(exc, KeyboardInterrupt) and not interrupt.requested():
+                    raise  # (a Ctrl-C inside compiled code comes back as that code's error)
                 interrupt.clear()
                 if not quiet:
                     print("live: stopped by Ctrl-C; closing the stream", file=sys.stderr)

@@ -63,6 +63,16 @@ PRIOR_FLOOR = {"cl_alpha": 1.0, "cl_delta_e": 1.0, "cd0": 0.05, "cd_alpha2": 1.0
 PARAM_WALK = 0.01  # parameters drift as a random walk of this fraction of |prior| (or its floor) per sqrt(s)
 # Process noise of the dynamic states, one sigma per sqrt(s): model error of the equations.
 STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, "pitch_rate": 0.05, "flight_path": 0.01}
+# Air that moves changes the airspeed, which no channel logs, by up to metres a second within
+# seconds: the final pass is run again with each of these as the velocity's process noise (m/s
+# per sqrt(s)), and a larger one is kept only where it raises the innovations' log-likelihood by
+# more than GUST_GAIN (a likelihood-ratio test at 95 % for one parameter: chi2(1) 3.84 / 2). The
+# likelihood counts from LIKELIHOOD_SKIP s into the window, an innovation past LIKELIHOOD_CAP
+# sigma at the cap. A tuning file's [process] velocity turns the search off.
+GUST_WALKS = (0.3, 1.0)
+GUST_GAIN = 2.0
+LIKELIHOOD_SKIP = 2.0  # s
+LIKELIHOOD_CAP = 5.0  # sigma
 BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma of the turn-on bias
 BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s)
 # Floors of the measurement noise estimated from the data; a barometer's error is mostly lag

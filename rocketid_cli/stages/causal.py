@@ -72,6 +72,8 @@ CAUSAL = {
     "early_faults": "the innovation gate applies from the window's first reading (offline: from 5 s in, with short "
                     "faults before then found from the readings on both sides)",
     "launch_sensitivity": "not run (offline: a second run without the vehicle's [launch] section)",
+    "velocity_noise": "the default process noise of the velocity (offline: the whole window filtered again with larger "
+                      "ones, kept where the innovations' likelihood says the air moves)",
 }
 
 

@@ -18,7 +18,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import filter as ukf_filter, idmodels, smoother
-from ..core.rules import COMPARE_AFTER, DELAY_SIGNIFICANT, LUMPED_FIT, NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN
+from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, GUST_GAIN, GUST_WALKS, LIKELIHOOD_CAP, LIKELIHOOD_SKIP, LUMPED_FIT,
+                          NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN)
 from ..errors import WorkFailed
 from .idplan import FIRST_PASS, REMOVED, Bias
 
@@ -37,6 +38,7 @@ class Outcome:
     biases: dict  # channel -> Bias
     probed: dict  # channel -> {value, std, source} of a delay dropped after the first pass
     smoothed: tuple | None  # (states (K, n), one sigma (K, n))
+    gusts: dict | None = None  # the velocity process noises tried (m/s per sqrt(s)) -> log-likelihood, and the one kept
 
 
 @dataclass(frozen=True)
@@ -107,11 +109,51 @@ def run(plan, candidate, progress=None) -> Outcome:
         x0, sig0 = np.delete(x0, drop), np.delete(sig0, drop)
         q = [v for i, v in enumerate(q) if i not in drop]
         result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
+    gusts = None
+    if plan.gust_search:
+        result, q, gusts = _gust_search(plan, layout, x0, sig0, q, Z, result, progress)
     smoothed = None
     if smooth:
         smoothed = smoother.smooth(layout, plan.airframe, plan.t, result.x, result.P_history, plan.elevator, plan.mass,
                                    np.diag(np.square(q)), plan.settings, progress)
-    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed)
+    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed, gusts)
+
+
+def log_likelihood(plan, result) -> float:
+    """The innovations' log-likelihood from LIKELIHOOD_SKIP s into the window, each channel's
+    innovation taken alone (the diagonal of S), and one past LIKELIHOOD_CAP sigma counted at it
+    (the gate's business, not the noise's)."""
+    late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
+    v, s = result.innovations[late], result.innovation_std[late]
+    ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    z2 = np.minimum((v[ok] / s[ok]) ** 2, LIKELIHOOD_CAP**2)
+    return float(-0.5 * np.sum(z2 + np.log(2.0 * np.pi * s[ok] ** 2)))
+
+
+def _gust_search(plan, layout, x0, sig0, q, Z, result, progress):
+    """Filter again with each of GUST_WALKS as the velocity's process noise, and keep the
+    first that raises the innovations' log-likelihood by more than GUST_GAIN over the best so
+    far (a larger one must beat a smaller one by as much). Still air keeps the default; air
+    that moves (gusts change the airspeed the log does not measure) or a model that does not
+    fit takes the larger one. A candidate that diverges is passed over. Return (result, q,
+    the record for the metadata)."""
+    j = layout.index("velocity")
+    best, best_q, best_l = result, list(q), log_likelihood(plan, result)
+    tried = {f"{q[j]:g}": best_l}
+    for walk in GUST_WALKS:
+        if walk <= q[j]:
+            continue
+        trial = list(q)
+        trial[j] = walk
+        try:
+            other = _filter(plan, layout, x0, sig0, trial, Z, plan.options.smooth, progress)
+        except WorkFailed:
+            tried[f"{walk:g}"] = None
+            continue
+        tried[f"{walk:g}"] = likelihood = log_likelihood(plan, other)
+        if likelihood > best_l + GUST_GAIN:
+            best, best_q, best_l = other, trial, likelihood
+    return best, best_q, {"log_likelihood": tried, "kept": best_q[j], "default": q[j]}
 
 
 def compare(plan, progress=None) -> tuple[Outcome, Comparison]:

@@ -121,6 +121,7 @@ class Plan:
     warnings: tuple
     options: Options
     launch_given: bool = False  # the vehicle has a [launch] section
+    gust_search: bool = False  # the final pass tries the velocity's larger process noises (GUST_WALKS)
 
     @property
     def R_diag(self):
@@ -228,7 +229,8 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         speed_from = "altitude fit"
     airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
-                elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given)
+                elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given,
+                "velocity" not in tuning.get("process", {}))
 
 
 def _estimated_noise(channel, t, y) -> float:

@@ -42,12 +42,11 @@ FLIGHTS = {  # name: (rate Hz, doublets, faulty, gusts)
 TARGETS = {False: {"cd_median": 1.0, "cd_p95": 2.0, "cl_rms": 6.0}, True: {"cd_median": 2.0, "cd_p95": 4.0, "cl_rms": 12.0}}
 # (flight, figure): the value this test measured, in %
 NOT_MET = {
-    ("10hz", "cd_median"): 7.71, ("10hz", "cd_p95"): 9.03, ("10hz", "cl_rms"): 10.87,
-    ("10hz-doublets", "cd_median"): 3.38, ("10hz-doublets", "cd_p95"): 4.99, ("10hz-doublets", "cl_rms"): 26.8,
-    ("20hz", "cd_median"): 6.61, ("20hz", "cd_p95"): 9.40, ("20hz", "cl_rms"): 19.91,
-    ("20hz-doublets", "cd_median"): 2.87, ("20hz-doublets", "cd_p95"): 5.80, ("20hz-doublets", "cl_rms"): 6.45,
-    ("10hz-faulty", "cd_median"): 5.26, ("10hz-faulty", "cd_p95"): 7.81,
-    ("20hz-doublets-faulty", "cd_median"): 3.03, ("20hz-doublets-faulty", "cd_p95"): 6.53,
+    ("10hz", "cd_median"): 2.83, ("10hz", "cd_p95"): 5.78, ("10hz", "cl_rms"): 6.17,
+    ("10hz-doublets", "cd_median"): 2.56, ("10hz-doublets", "cd_p95"): 3.48, ("10hz-doublets", "cl_rms"): 27.08,
+    ("20hz", "cd_median"): 2.73, ("20hz", "cd_p95"): 4.75, ("20hz", "cl_rms"): 22.91,
+    ("20hz-doublets", "cd_median"): 2.40, ("20hz-doublets", "cd_p95"): 4.08, ("20hz-doublets", "cl_rms"): 7.36,
+    ("10hz-faulty", "cd_median"): 3.37, ("10hz-faulty", "cd_p95"): 5.39,
     ("20hz-steady-wind", "cd_median"): 1.84, ("20hz-steady-wind", "cd_p95"): 10.81, ("20hz-steady-wind", "cl_rms"): 8.34,
 }
 
@@ -103,6 +102,14 @@ def test_the_force_meets_its_target(results, name, figure):
     assert r["exit"] == 0, r.get("stderr")
     target = TARGETS[FLIGHTS[name][2]][figure]
     assert r[figure] <= target, f"{name}: expected {figure} at most {target} %, but got {r[figure]:.2f} %"
+
+
+def test_the_velocity_noise_follows_the_air(results):
+    # The gusts change the airspeed, which the log does not measure: the likelihood keeps a
+    # larger velocity noise on every gusty flight, and the still-air default in steady wind.
+    for name, (_, _, _, gusts) in FLIGHTS.items():
+        search = results[name]["meta"]["tuning"]["velocity_noise_search"]
+        assert (search["kept"] > search["default"]) == gusts, (name, search)
 
 
 def test_a_fast_elevator_is_named_where_the_doublets_outrun_the_log(results):

@@ -22,10 +22,10 @@ pytestmark = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/flight_logs
 # name: the ratio to the team's curve (or the cd, for Jackpot) this test measured, where it
 # misses; the offline figure beside it
 MISSED = {
-    "camoes": "0.75 (offline 0.69)",
-    "genesis": "1.37 (offline 1.31): the log's own kinematics disagree with its stated mass and curve (docs/accuracy.md)",
-    "halcyon": "0.47 (offline 0.47): as offline (docs/accuracy.md)",
-    "lince": "0.54 (offline 0.50): its altitude is disturbed through most of the coast (docs/accuracy.md)",
+    "camoes": "0.75 (offline 0.70)",
+    "genesis": "1.37 (offline 1.22): the log's own kinematics disagree with its stated mass and curve (docs/accuracy.md)",
+    "halcyon": "0.47 (offline 0.49): near the offline figure (docs/accuracy.md)",
+    "lince": "0.54 (offline 0.59): its altitude is disturbed through most of the coast (docs/accuracy.md)",
 }
 
 

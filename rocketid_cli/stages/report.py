@@ -30,6 +30,26 @@ class Summary:
     series: dict  # arrays for the figures
 
 
+def _velocity_noise_line(imeta) -> str | None:
+    """One line on the velocity's process noise and how it was chosen (None for files written
+    before identify recorded it)."""
+    tuning = imeta.get("tuning") or {}
+    walk = (tuning.get("process_noise_per_sqrt_s") or {}).get("velocity")
+    if walk is None or "velocity_noise_search" not in tuning:
+        return None
+    search = tuning["velocity_noise_search"]
+    if search is None:
+        how = "the still-air default (the causal mode does not search)" if imeta.get("causal") else "given in the tuning file"
+        return f"{walk:g} m/s per sqrt(s), {how}"
+    tried = ", ".join(f"{k} ({v:.1f})" if v is not None else f"{k} (diverged)" for k, v in search["log_likelihood"].items())
+    if search["kept"] > search["default"]:
+        verdict = (f"kept over the still-air {search['default']:g} by the innovations' likelihood: the air moved, or the "
+                   "model misses something the speed takes up")
+    else:
+        verdict = "the still-air default: the larger ones fit the innovations no better"
+    return f"{search['kept']:g} m/s per sqrt(s), {verdict} (log-likelihood of each: {tried})"
+
+
 def _elevator_line(imeta) -> str | None:
     """One line on how identify used the elevator channel (None without one, or for files
     written before identify recorded it)."""
@@ -73,6 +93,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
             "rate_hz": float(1.0 / np.median(np.diff(t))), "gaps": len(tmeta.get("gaps", [])),
             "liftoff_time": tmeta.get("liftoff_time"), "burnout_time": tmeta.get("burnout_time"),
             "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_line(imeta),
+            "velocity_noise": _velocity_noise_line(imeta),
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
         "mode": ("causal (as rocketid live runs): each step's estimate from the readings up to it; what it decides "

@@ -243,6 +243,10 @@ def _identify_summary(quiet, result, output):
     _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
     _say(quiet, f"window {m['window']['start']:.2f} to {m['window']['end']:.2f} s, {m['window']['steps']} steps; "
                 f"converged at {'never' if m['converged_at'] is None else format(m['converged_at'], '.2f') + ' s'}")
+    search = m["tuning"].get("velocity_noise_search")
+    if search and search["kept"] > search["default"]:
+        _say(quiet, f"velocity process noise {search['kept']:g} m/s per sqrt(s), kept over the still-air "
+                    f"{search['default']:g} by the innovations' likelihood")
     for name, p in m["parameters"].items():
         _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
     ld = m.get("loaded_drag")

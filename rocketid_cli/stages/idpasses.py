@@ -110,7 +110,10 @@ def run(plan, candidate, progress=None) -> Outcome:
         q = [v for i, v in enumerate(q) if i not in drop]
         result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
     gusts = None
-    if plan.gust_search:
+    if plan.final_velocity is not None and plan.final_velocity != q[layout.index("velocity")]:
+        q[layout.index("velocity")] = plan.final_velocity
+        result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
+    elif plan.gust_search:
         result, q, gusts = _gust_search(plan, layout, x0, sig0, q, Z, result, progress)
     smoothed = None
     if smooth:

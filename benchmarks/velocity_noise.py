@@ -22,6 +22,13 @@ from real_logs import print_rows  # noqa: E402
 from tests.acceptance.test_independent import FLIGHTS, _identify  # noqa: E402
 
 
+def still_air_tuning(folder: Path) -> Path:
+    """Write a tuning file that gives the still-air velocity noise (no search) into ``folder``."""
+    path = folder / "still_air.toml"
+    path.write_text("[process]\nvelocity = 0.1\n")
+    return path
+
+
 def _cell(r) -> str:
     if r["exit"]:
         return f"exit {r['exit']}"
@@ -31,8 +38,7 @@ def _cell(r) -> str:
 
 def main():
     with tempfile.TemporaryDirectory() as d:
-        still = Path(d) / "still_air.toml"
-        still.write_text("[process]\nvelocity = 0.1\n")
+        still = still_air_tuning(Path(d))
         print("| flight | chosen by likelihood | still-air default given |")
         print("|---|---|---|")
         for name, args in FLIGHTS.items():

@@ -8,7 +8,10 @@ delay (the probe): one within DELAY_SIGNIFICANT sigmas of zero is dropped, since
 only trade against the flight path; so is a significant lead, which a barometer cannot have
 (there the state takes up faults or a missing speed channel). The filter then runs again
 without them. Where auto compares the lumped and the full model, both run on the same plan
-and the one whose lift fits the normal accelerometer is kept (:func:`compare`).
+and the one whose lift fits the normal accelerometer is kept (:func:`compare`). The final pass
+is filtered again with larger process noises on the velocity, and the one the innovations'
+likelihood favours is kept (:func:`_gust_search`): the log has no airspeed, and air that moves
+changes it.
 """
 
 from __future__ import annotations

@@ -247,6 +247,10 @@ def _identify_summary(quiet, result, output):
     if search and search["kept"] > search["default"]:
         _say(quiet, f"velocity process noise {search['kept']:g} m/s per sqrt(s), kept over the still-air "
                     f"{search['default']:g} by the innovations' likelihood")
+    alpha = (search or {}).get("alpha")
+    if alpha and alpha["kept"] > alpha["default"]:
+        _say(quiet, f"alpha process noise {alpha['kept']:g} rad per sqrt(s), kept over {alpha['default']:g} by the "
+                    "innovations' likelihood: the log does not resolve the elevator's motion")
     for name, p in m["parameters"].items():
         _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}  ({p['rel_std_pct']:.1f} %)")
     ld = m.get("loaded_drag")

@@ -70,6 +70,10 @@ STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, 
 # likelihood counts from LIKELIHOOD_SKIP s into the window, an innovation past LIKELIHOOD_CAP
 # sigma at the cap. A tuning file's [process] velocity turns the search off.
 GUST_WALKS = (0.3, 1.0)
+# Where the elevator moves faster than the log resolves (FAST_ELEVATOR), the filter holds it
+# over each interval and alpha's motion is not what the model integrates: the final pass is
+# run again with this as alpha's process noise (rad per sqrt(s)), kept on the same test.
+FAST_ELEVATOR_ALPHA_WALK = 0.03
 GUST_GAIN = 2.0
 LIKELIHOOD_SKIP = 2.0  # s
 LIKELIHOOD_CAP = 5.0  # sigma

@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import filter as ukf_filter, idmodels, smoother
-from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, GUST_GAIN, GUST_WALKS, LIKELIHOOD_CAP, LIKELIHOOD_SKIP, LUMPED_FIT,
+from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, FAST_ELEVATOR_ALPHA_WALK, GUST_GAIN, GUST_WALKS, LIKELIHOOD_CAP, LIKELIHOOD_SKIP, LUMPED_FIT,
                           NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN)
 from ..errors import WorkFailed
 from .idplan import FIRST_PASS, REMOVED, Bias
@@ -141,25 +141,34 @@ def _gust_search(plan, layout, x0, sig0, q, Z, result, progress):
     first that raises the innovations' log-likelihood by more than GUST_GAIN over the best so
     far (a larger one must beat a smaller one by as much). Still air keeps the default; air
     that moves (gusts change the airspeed the log does not measure) or a model that does not
-    fit takes the larger one. A candidate that diverges is passed over. Return (result, q,
-    the record for the metadata)."""
-    j = layout.index("velocity")
-    best, best_q, best_l = result, list(q), log_likelihood(plan, result)
-    tried = {f"{q[j]:g}": best_l}
-    for walk in GUST_WALKS:
-        if walk <= q[j]:
-            continue
-        trial = list(q)
-        trial[j] = walk
-        try:
-            other = _filter(plan, layout, x0, sig0, trial, Z, plan.options.smooth, progress)
-        except WorkFailed:
-            tried[f"{walk:g}"] = None
-            continue
-        tried[f"{walk:g}"] = likelihood = log_likelihood(plan, other)
-        if likelihood > best_l + GUST_GAIN:
-            best, best_q, best_l = other, trial, likelihood
-    return best, best_q, {"log_likelihood": tried, "kept": best_q[j], "default": q[j]}
+    fit takes the larger one. Where the log does not resolve the elevator's motion, alpha's
+    FAST_ELEVATOR_ALPHA_WALK is tried the same way at the velocity noise kept. A candidate
+    that diverges is passed over. Return (result, q, the record for the metadata)."""
+    best = [result, list(q), log_likelihood(plan, result)]
+
+    def search(state, walks):
+        j = layout.index(state)
+        tried = {f"{q[j]:g}": best[2]}
+        for walk in walks:
+            if walk <= q[j]:
+                continue
+            trial = list(best[1])
+            trial[j] = walk
+            try:
+                other = _filter(plan, layout, x0, sig0, trial, Z, plan.options.smooth, progress)
+            except WorkFailed:
+                tried[f"{walk:g}"] = None
+                continue
+            tried[f"{walk:g}"] = likelihood = log_likelihood(plan, other)
+            if likelihood > best[2] + GUST_GAIN:
+                best[:] = [other, trial, likelihood]
+        return {"log_likelihood": tried, "kept": best[1][j], "default": q[j]}
+
+    record = search("velocity", GUST_WALKS)
+    record["alpha"] = None
+    if plan.fast_elevator and "alpha" in layout.dynamic:
+        record["alpha"] = search("alpha", (FAST_ELEVATOR_ALPHA_WALK,))
+    return best[0], best[1], record
 
 
 def compare(plan, progress=None) -> tuple[Outcome, Comparison]:

@@ -47,7 +47,12 @@ def _velocity_noise_line(imeta) -> str | None:
                    "model misses something the speed takes up")
     else:
         verdict = "the still-air default: the larger ones fit the innovations no better"
-    return f"{search['kept']:g} m/s per sqrt(s), {verdict} (log-likelihood of each: {tried})"
+    line = f"{search['kept']:g} m/s per sqrt(s), {verdict} (log-likelihood of each: {tried})"
+    alpha = search.get("alpha")
+    if alpha and alpha["kept"] > alpha["default"]:
+        line += (f"; alpha's raised from {alpha['default']:g} to {alpha['kept']:g} rad per sqrt(s) by the same test, as "
+                 "the log does not resolve the elevator's motion")
+    return line
 
 
 def _elevator_line(imeta) -> str | None:

@@ -43,7 +43,7 @@ TARGETS = {False: {"cd_median": 1.0, "cd_p95": 2.0, "cl_rms": 6.0}, True: {"cd_m
 # (flight, figure): the value this test measured, in %
 NOT_MET = {
     ("10hz", "cd_median"): 2.83, ("10hz", "cd_p95"): 5.78, ("10hz", "cl_rms"): 6.17,
-    ("10hz-doublets", "cd_median"): 2.56, ("10hz-doublets", "cd_p95"): 3.48, ("10hz-doublets", "cl_rms"): 27.08,
+    ("10hz-doublets", "cd_median"): 3.96, ("10hz-doublets", "cd_p95"): 5.11, ("10hz-doublets", "cl_rms"): 9.91,
     ("20hz", "cd_median"): 2.73, ("20hz", "cd_p95"): 4.75, ("20hz", "cl_rms"): 22.91,
     ("20hz-doublets", "cd_median"): 2.40, ("20hz-doublets", "cd_p95"): 4.08, ("20hz-doublets", "cl_rms"): 7.36,
     ("10hz-faulty", "cd_median"): 3.37, ("10hz-faulty", "cd_p95"): 5.39,
@@ -110,6 +110,13 @@ def test_the_velocity_noise_follows_the_air(results):
     for name, (_, _, _, gusts) in FLIGHTS.items():
         search = results[name]["meta"]["tuning"]["velocity_noise_search"]
         assert (search["kept"] > search["default"]) == gusts, (name, search)
+    # At 10 Hz the 0.2 s doublets are two samples, and alpha's motion is not what the model
+    # integrates from the held elevator: the likelihood takes alpha's larger noise there.
+    # The 20 Hz steady-wind doublet flight is flagged as well, and keeps the default.
+    alpha = results["10hz-doublets"]["meta"]["tuning"]["velocity_noise_search"]["alpha"]
+    assert alpha["kept"] > alpha["default"], alpha
+    alpha = results["20hz-doublets-steady-wind"]["meta"]["tuning"]["velocity_noise_search"]["alpha"]
+    assert alpha is not None and alpha["kept"] == alpha["default"], alpha
 
 
 def test_a_fast_elevator_is_named_where_the_doublets_outrun_the_log(results):

@@ -70,6 +70,13 @@ STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, 
 # likelihood counts from LIKELIHOOD_SKIP s into the window, an innovation past LIKELIHOOD_CAP
 # sigma at the cap. A tuning file's [process] velocity turns the search off.
 GUST_WALKS = (0.3, 1.0)
+# The search runs only where the still-air pass's altitude innovations are not white: the
+# error the velocity's noise would take up is in the state, so it persists from step to step.
+# Ljung and Box's statistic over WHITENESS_SPAN s of lags (at least WHITENESS_MIN_LAGS),
+# against its chi-squared quantile at WHITENESS_LEVEL; innovations clipped at LIKELIHOOD_CAP.
+WHITENESS_SPAN = 1.0  # s
+WHITENESS_MIN_LAGS = 5
+WHITENESS_LEVEL = 0.99
 # Where the elevator moves faster than the log resolves (FAST_ELEVATOR), the filter holds it
 # over each interval and alpha's motion is not what the model integrates: the final pass is
 # run again with this as alpha's process noise (rad per sqrt(s)), kept on the same test.

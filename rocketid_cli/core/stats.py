@@ -81,7 +81,8 @@ def robust_mean(x, limit: float = ROBUST_SIGMAS):
 
 
 # The standard normal quantiles the chi-squared bounds use (scipy.special.ndtri's values)
-NORMAL_QUANTILE = {0.005: -2.5758293035489004, 0.025: -1.959963984540054, 0.975: 1.959963984540054, 0.995: 2.5758293035489004}
+NORMAL_QUANTILE = {0.005: -2.5758293035489004, 0.025: -1.959963984540054, 0.975: 1.959963984540054, 0.99: 2.3263478740408408,
+                   0.995: 2.5758293035489004}
 
 
 def chi2_quantile(p: float, dof: float) -> float:
@@ -93,3 +94,15 @@ def chi2_quantile(p: float, dof: float) -> float:
     z = NORMAL_QUANTILE[p]
     c = 2.0 / (9.0 * dof)
     return float(dof * (1.0 - c + z * np.sqrt(c)) ** 3)
+
+
+def ljung_box(z, lags: int) -> float:
+    """Ljung and Box's portmanteau statistic of the series ``z`` over ``lags`` lags (1978): Q =
+    N (N + 2) sum r_k² / (N - k), chi-squared with ``lags`` degrees of freedom for white noise."""
+    z = np.asarray(z, dtype=float) - np.mean(z)
+    n, energy = z.size, float(np.dot(z, z))
+    if energy == 0.0:
+        return 0.0
+    k = np.arange(1, lags + 1)
+    r = np.array([np.dot(z[j:], z[:-j]) for j in k]) / energy
+    return float(n * (n + 2) * np.sum(r**2 / (n - k)))

@@ -21,8 +21,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import filter as ukf_filter, idmodels, smoother
-from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, FAST_ELEVATOR_ALPHA_WALK, GUST_GAIN, GUST_WALKS, LIKELIHOOD_CAP, LIKELIHOOD_SKIP, LUMPED_FIT,
-                          NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN)
+from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, FAST_ELEVATOR_ALPHA_WALK, GUST_GAIN, GUST_WALKS, LIKELIHOOD_CAP,
+                          LIKELIHOOD_SKIP, LUMPED_FIT, NOISE_CEILING, PROBE_MARGIN, PROBE_SPAN, WHITENESS_LEVEL,
+                          WHITENESS_MIN_LAGS, WHITENESS_SPAN)
+from ..core.stats import chi2_quantile, ljung_box
 from ..errors import WorkFailed
 from .idplan import FIRST_PASS, REMOVED, Bias
 
@@ -136,15 +138,36 @@ def log_likelihood(plan, result) -> float:
     return float(-0.5 * np.sum(z2 + np.log(2.0 * np.pi * s[ok] ** 2)))
 
 
+def whiteness(plan, result) -> dict | None:
+    """Ljung and Box's test of the altitude's normalised innovations from LIKELIHOOD_SKIP s
+    into the window (rules.WHITENESS_*): {"Q", "lags", "limit", "white"}, or None without an
+    altitude channel or with too few of its innovations to test."""
+    if "altitude" not in plan.channels:
+        return None
+    j = plan.channels.index("altitude")
+    late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
+    v, s = result.innovations[late, j], result.innovation_std[late, j]
+    ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    dt = float(np.median(np.diff(plan.t)))
+    lags = max(WHITENESS_MIN_LAGS, int(round(WHITENESS_SPAN / dt)))
+    if ok.sum() < 4 * lags:
+        return None
+    stat = ljung_box(np.clip(v[ok] / s[ok], -LIKELIHOOD_CAP, LIKELIHOOD_CAP), lags)
+    limit = chi2_quantile(WHITENESS_LEVEL, lags)
+    return {"Q": stat, "lags": lags, "limit": limit, "white": bool(stat <= limit)}
+
+
 def _gust_search(plan, layout, x0, sig0, q, Z, result, progress):
     """Filter again with each of GUST_WALKS as the velocity's process noise, and keep the
     first that raises the innovations' log-likelihood by more than GUST_GAIN over the best so
-    far (a larger one must beat a smaller one by as much). Still air keeps the default; air
+    far (a larger one must beat a smaller one by as much), unless the still-air pass's altitude
+    innovations pass the whiteness test (:func:`whiteness`). Still air keeps the default; air
     that moves (gusts change the airspeed the log does not measure) or a model that does not
     fit takes the larger one. Where the log does not resolve the elevator's motion, alpha's
     FAST_ELEVATOR_ALPHA_WALK is tried the same way at the velocity noise kept. A candidate
     that diverges is passed over. Return (result, q, the record for the metadata)."""
     best = [result, list(q), log_likelihood(plan, result)]
+    white = whiteness(plan, result)
 
     def search(state, walks):
         j = layout.index(state)
@@ -164,7 +187,12 @@ def _gust_search(plan, layout, x0, sig0, q, Z, result, progress):
                 best[:] = [other, trial, likelihood]
         return {"log_likelihood": tried, "kept": best[1][j], "default": q[j]}
 
-    record = search("velocity", GUST_WALKS)
+    if white is not None and white["white"]:
+        j = layout.index("velocity")
+        record = {"log_likelihood": {f"{q[j]:g}": best[2]}, "kept": q[j], "default": q[j]}
+    else:
+        record = search("velocity", GUST_WALKS)
+    record["altitude_whiteness"] = white
     record["alpha"] = None
     if plan.fast_elevator and "alpha" in layout.dynamic:
         record["alpha"] = search("alpha", (FAST_ELEVATOR_ALPHA_WALK,))

@@ -41,13 +41,16 @@ def _velocity_noise_line(imeta) -> str | None:
     if search is None:
         how = "the still-air default (the causal mode does not search)" if imeta.get("causal") else "given in the tuning file"
         return f"{walk:g} m/s per sqrt(s), {how}"
-    tried = ", ".join(f"{k} ({v:.1f})" if v is not None else f"{k} (diverged)" for k, v in search["log_likelihood"].items())
-    if search["kept"] > search["default"]:
-        verdict = (f"kept over the still-air {search['default']:g} by the innovations' likelihood: the air moved, or the "
-                   "model misses something the speed takes up")
+    white = search.get("altitude_whiteness")
+    if white and white["white"]:
+        line = (f"{search['kept']:g} m/s per sqrt(s), the still-air default: the altitude's innovations are white "
+                f"(Ljung-Box Q {white['Q']:.1f} under {white['limit']:.1f} over {white['lags']} lags), so no larger one was tried")
     else:
-        verdict = "the still-air default: the larger ones fit the innovations no better"
-    line = f"{search['kept']:g} m/s per sqrt(s), {verdict} (log-likelihood of each: {tried})"
+        tried = ", ".join(f"{k} ({v:.1f})" if v is not None else f"{k} (diverged)" for k, v in search["log_likelihood"].items())
+        verdict = (f"kept over the still-air {search['default']:g} by the innovations' likelihood: the air moved, or the "
+                   "model misses something the speed takes up" if search["kept"] > search["default"] else
+                   "the still-air default: the larger ones fit the innovations no better")
+        line = f"{search['kept']:g} m/s per sqrt(s), {verdict} (log-likelihood of each: {tried})"
     alpha = search.get("alpha")
     if alpha and alpha["kept"] > alpha["default"]:
         line += (f"; alpha's raised from {alpha['default']:g} to {alpha['kept']:g} rad per sqrt(s) by the same test, as "

@@ -110,6 +110,8 @@ def test_the_velocity_noise_follows_the_air(results):
     for name, (_, _, _, gusts) in FLIGHTS.items():
         search = results[name]["meta"]["tuning"]["velocity_noise_search"]
         assert (search["kept"] > search["default"]) == gusts, (name, search)
+        # the search runs where the still-air pass's altitude innovations are not white
+        assert search["altitude_whiteness"]["white"] == (name == "20hz-steady-wind"), (name, search["altitude_whiteness"])
     # At 10 Hz the 0.2 s doublets are two samples, and alpha's motion is not what the model
     # integrates from the held elevator: the likelihood takes alpha's larger noise there.
     # The 20 Hz steady-wind doublet flight is flagged as well, and keeps the default.

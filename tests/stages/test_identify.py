@@ -157,13 +157,15 @@ def test_tuning_overrides_noise_and_priors(flight, tmp_path):
 
 
 def test_the_velocity_noise_is_chosen_by_likelihood_unless_the_tuning_gives_it(flight, tmp_path):
-    # Still air (our simulator has no wind): the default velocity walk keeps the highest
-    # likelihood, and each larger one tried is on record. A tuning file's value is taken as given.
+    # Still air (our simulator has no wind): the altitude's innovations at the default are
+    # white, so no larger velocity noise is tried (tests/acceptance/test_independent.py has
+    # the air that moves). A tuning file's value is taken as given.
     r, _ = stage.identify(flight)
     search = r.metadata["tuning"]["velocity_noise_search"]
     assert search["kept"] == search["default"] == 0.1, search
-    assert set(search["log_likelihood"]) == {"0.1", "0.3", "1"}, search
-    assert all(v < search["log_likelihood"]["0.1"] for k, v in search["log_likelihood"].items() if k != "0.1"), search
+    white = search["altitude_whiteness"]
+    assert white["white"] and white["Q"] <= white["limit"] and white["lags"] == 10, white
+    assert set(search["log_likelihood"]) == {"0.1"}, search
     assert r.metadata["tuning"]["process_noise_per_sqrt_s"]["velocity"] == 0.1
     (tmp_path / "t.toml").write_text("[process]\nvelocity = 0.5\n")
     given, _ = stage.identify(flight, tuning_path=tmp_path / "t.toml")

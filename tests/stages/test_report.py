@@ -77,8 +77,8 @@ def test_markdown_writes_its_images_beside_it(chain, tmp_path):
     assert re.search(r"\| elevator input \| the readings \(noise [\d.]+ mrad; an estimate would keep \d+ % of its variance\), "
                      r"held at the mean of each interval's end samples \|", text)
     # and what the velocity's process noise was, and why (our simulator's air is still)
-    assert re.search(r"\| velocity process noise \| 0\.1 m/s per sqrt\(s\), the still-air default: the larger ones fit the "
-                     r"innovations no better \(log-likelihood of each: 0\.1 \(-?[\d.]+\), 0\.3 \(-?[\d.]+\), 1 \(-?[\d.]+\)\) \|", text)
+    assert re.search(r"\| velocity process noise \| 0\.1 m/s per sqrt\(s\), the still-air default: the altitude's innovations "
+                     r"are white \(Ljung-Box Q [\d.]+ under [\d.]+ over \d+ lags\), so no larger one was tried \|", text)
 
 
 def test_fail_on(chain, tmp_path):

@@ -130,7 +130,7 @@ def run(plan, candidate, progress=None) -> Outcome:
 def log_likelihood(plan, result) -> float:
     """The innovations' log-likelihood from LIKELIHOOD_SKIP s into the window, each channel's
     innovation taken alone (the diagonal of S), and one past LIKELIHOOD_CAP sigma counted at it
-    (the gate's business, not the noise's)."""
+    (the innovation gate's business, not the noise's)."""
     late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
     v, s = result.innovations[late], result.innovation_std[late]
     ok = np.isfinite(v) & np.isfinite(s) & (s > 0)

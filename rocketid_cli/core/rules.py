@@ -70,6 +70,9 @@ STATE_WALK = {"altitude": 0.1, "velocity": 0.1, "pitch": 0.002, "alpha": 0.007, 
 # likelihood counts from LIKELIHOOD_SKIP s into the window, an innovation past LIKELIHOOD_CAP
 # sigma at the cap. A tuning file's [process] velocity turns the search off.
 GUST_WALKS = (0.3, 1.0)
+GUST_GAIN = 2.0
+LIKELIHOOD_SKIP = 2.0  # s
+LIKELIHOOD_CAP = 5.0  # sigma
 # The search runs only where the still-air pass's altitude innovations are not white: the
 # error the velocity's noise would take up is in the state, so it persists from step to step.
 # Ljung and Box's statistic over WHITENESS_SPAN s of lags (at least WHITENESS_MIN_LAGS),
@@ -81,9 +84,6 @@ WHITENESS_LEVEL = 0.99
 # over each interval and alpha's motion is not what the model integrates: the final pass is
 # run again with this as alpha's process noise (rad per sqrt(s)), kept on the same test.
 FAST_ELEVATOR_ALPHA_WALK = 0.03
-GUST_GAIN = 2.0
-LIKELIHOOD_SKIP = 2.0  # s
-LIKELIHOOD_CAP = 5.0  # sigma
 BIAS_PRIOR = {"accel_x": 0.3, "accel_y": 0.3, "pitch_rate": 0.005}  # one sigma of the turn-on bias
 BIAS_WALK = {"accel_x": 1e-4, "accel_y": 1e-4, "pitch_rate": 1e-5}  # per sqrt(s)
 # Floors of the measurement noise estimated from the data; a barometer's error is mostly lag

@@ -101,9 +101,9 @@ def _launch_sensitivity(flight, vehicle, tuning, options, result) -> None:
     (``launch_sensitivity``). The warnings list is the metadata's, so it is appended to."""
     try:
         alt_plan = idplan.plan(flight, replace(vehicle, launch_given=False), tuning, options)
-        # the same velocity noise as the result's: the question is [launch], not the noise
-        kept = result.metadata["tuning"]["process_noise_per_sqrt_s"].get("velocity")
-        alt_plan = replace(alt_plan, gust_search=False, final_velocity=kept)
+        # the same noises the search kept: the question is [launch], not the noise
+        kept = result.metadata["tuning"]["process_noise_per_sqrt_s"]
+        alt_plan = replace(alt_plan, gust_search=False, final_walks={s: kept[s] for s in ("velocity", "alpha") if s in kept})
         alt = idpasses.compare(alt_plan)[0] if alt_plan.choice.compare else idpasses.run(alt_plan, alt_plan.candidates[0])
     except RocketidError as exc:
         result.metadata["launch_sensitivity"] = {"without_launch": None, "error": exc.detail}

@@ -43,7 +43,7 @@ class Outcome:
     biases: dict  # channel -> Bias
     probed: dict  # channel -> {value, std, source} of a delay dropped after the first pass
     smoothed: tuple | None  # (states (K, n), one sigma (K, n))
-    gusts: dict | None = None  # the velocity process noises tried (m/s per sqrt(s)) -> log-likelihood, and the one kept
+    noise_search: dict | None = None  # the process-noise search's record (_gust_search), for the metadata
 
 
 @dataclass(frozen=True)
@@ -114,26 +114,35 @@ def run(plan, candidate, progress=None) -> Outcome:
         x0, sig0 = np.delete(x0, drop), np.delete(sig0, drop)
         q = [v for i, v in enumerate(q) if i not in drop]
         result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
-    gusts = None
-    if plan.final_velocity is not None and plan.final_velocity != q[layout.index("velocity")]:
-        q[layout.index("velocity")] = plan.final_velocity
-        result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
+    noise_search = None
+    if plan.final_walks is not None:
+        walks = {layout.index(name): w for name, w in plan.final_walks.items() if name in layout.dynamic}
+        if any(q[j] != w for j, w in walks.items()):
+            for j, w in walks.items():
+                q[j] = w
+            result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
     elif plan.gust_search:
-        result, q, gusts = _gust_search(plan, layout, x0, sig0, q, Z, result, progress)
+        result, q, noise_search = _gust_search(plan, layout, x0, sig0, q, Z, result, progress)
     smoothed = None
     if smooth:
         smoothed = smoother.smooth(layout, plan.airframe, plan.t, result.x, result.P_history, plan.elevator, plan.mass,
                                    np.diag(np.square(q)), plan.settings, progress)
-    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed, gusts)
+    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed, noise_search)
+
+
+def _late_innovations(plan, result):
+    """The innovations and their predicted sigmas from LIKELIHOOD_SKIP s into the window, each
+    (K', m), and where both are usable."""
+    late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
+    v, s = result.innovations[late], result.innovation_std[late]
+    return v, s, np.isfinite(v) & np.isfinite(s) & (s > 0)
 
 
 def log_likelihood(plan, result) -> float:
     """The innovations' log-likelihood from LIKELIHOOD_SKIP s into the window, each channel's
     innovation taken alone (the diagonal of S), and one past LIKELIHOOD_CAP sigma counted at it
     (the innovation gate's business, not the noise's)."""
-    late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
-    v, s = result.innovations[late], result.innovation_std[late]
-    ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    v, s, ok = _late_innovations(plan, result)
     z2 = np.minimum((v[ok] / s[ok]) ** 2, LIKELIHOOD_CAP**2)
     return float(-0.5 * np.sum(z2 + np.log(2.0 * np.pi * s[ok] ** 2)))
 
@@ -145,9 +154,7 @@ def whiteness(plan, result) -> dict | None:
     if "altitude" not in plan.channels:
         return None
     j = plan.channels.index("altitude")
-    late = plan.t >= plan.t[0] + LIKELIHOOD_SKIP
-    v, s = result.innovations[late, j], result.innovation_std[late, j]
-    ok = np.isfinite(v) & np.isfinite(s) & (s > 0)
+    v, s, ok = (a[:, j] for a in _late_innovations(plan, result))
     dt = float(np.median(np.diff(plan.t)))
     lags = max(WHITENESS_MIN_LAGS, int(round(WHITENESS_SPAN / dt)))
     if ok.sum() < 4 * lags:

@@ -122,7 +122,7 @@ class Plan:
     options: Options
     launch_given: bool = False  # the vehicle has a [launch] section
     gust_search: bool = False  # the final pass tries the velocity's larger process noises (GUST_WALKS)
-    final_velocity: float | None = None  # the final pass's velocity process noise, decided beforehand (no search)
+    final_walks: dict | None = None  # dynamic state -> the final pass's process noise, decided beforehand (no search)
 
     @property
     def R_diag(self):

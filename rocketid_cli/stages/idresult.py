@@ -111,7 +111,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
             "bias_priors": {b: {"value": outcome.biases[b].value, "std": outcome.biases[b].std,
                                 "source": outcome.biases[b].source} for b in layout.biases},
             "process_noise_per_sqrt_s": dict(zip(layout.names, outcome.q)),
-            "velocity_noise_search": outcome.gusts,
+            "velocity_noise_search": outcome.noise_search,
             "sigma_points": {"alpha": fs.alpha, "beta": fs.beta, "kappa": fs.kappa},
             "gate_sigma": fs.gate,
             "gate_release_s": fs.gate_release,

@@ -314,7 +314,7 @@ ALTITUDE = 0  # the altitude's state index, and so what the altitude channel rea
 FAULT_WEIGHT = 4.0
 
 
-@kernel
+@kernel(inline=True)
 def _record_repair(out, counters, step, kind, amount):
     if kind != ukf.REPAIR_NONE:
         i = int(counters[_REPAIRS])
@@ -323,7 +323,17 @@ def _record_repair(out, counters, step, kind, amount):
         counters[_REPAIRS] += 1
 
 
-@kernel
+@kernel(inline=True)
+def _assign(x, P, x_new, P_new):
+    """x[:] = x_new and P[:, :] = P_new, written out (numba's slice assignment compiles a
+    shape check with a formatted message: seconds of compiling)."""
+    for i in range(x.size):
+        x[i] = x_new[i]
+        for j in range(x.size):
+            P[i, j] = P_new[i, j]
+
+
+@kernel(inline=True)
 def predict_k(x, P, dt, elevator, mass, model, noise, cfg):
     """Eq. 6, the time update over an interval of ``dt`` s: the sigma points of (x, P) through
     the process model (RK4 in substeps of at most cfg.max_substep), recombined with Q_rate dt.
@@ -338,7 +348,7 @@ def predict_k(x, P, dt, elevator, mass, model, noise, cfg):
     return xp, Pp, kind, amount
 
 
-@kernel
+@kernel(inline=True)
 def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     """Eqs. 7-8 at step k with the innovation gate (module docstring): update (carry.x,
     carry.P) in place with the channels read at k that pass it, write the innovations and NIS,
@@ -427,8 +437,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
             elif cfg.adapt_time > 0.0:
                 xu, Pu = vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
                                        gating)
-            x[:] = xu
-            P[:, :] = Pu
+            _assign(x, P, xu, Pu)
             done = True
         else:
             # one channel out, or several without a commanded manoeuvre: a spike, coincident
@@ -459,7 +468,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     return _OK
 
 
-@kernel
+@kernel(inline=True)
 def divergence_watch_k(k, t, nis, counters, cfg):
     """Return the mean NIS over the last cfg.nis_window s if it has stayed above
     cfg.divergence_nis for cfg.divergence_time s (diverged; the time it went high is in
@@ -500,8 +509,7 @@ def _run_steps(k0, k1, readings, reads, model, noise, cfg, carry, out):
             _record_repair(out, carry.counters, k, kind, amount)
             if kind == ukf.REPAIR_FAILED:
                 return _BROKE_DOWN, 1.0
-            x[:] = xp
-            P[:, :] = Pp
+            _assign(x, P, xp, Pp)
         if gated_update_k(k, readings, reads, model, noise, cfg, carry, out) != _OK:
             return _BROKE_DOWN, 1.0
         finite = True
@@ -510,7 +518,9 @@ def _run_steps(k0, k1, readings, reads, model, noise, cfg, carry, out):
             out.std[k, i] = np.sqrt(max(P[i, i], 0.0))
             finite = finite and np.isfinite(x[i])
         if keep:
-            out.P_history[k] = P
+            for i in range(x.size):
+                for j in range(x.size):
+                    out.P_history[k, i, j] = P[i, j]
         if not finite or not np.isfinite(P).all():
             return _NON_FINITE, 0.0
         mean_nis = divergence_watch_k(k, t, out.nis, carry.counters, cfg)

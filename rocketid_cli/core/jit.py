@@ -145,7 +145,9 @@ def mark_warm(*what: str) -> None:
             pass
 
 
-def kernel(fn):
+def kernel(fn=None, *, inline=False):
     """Return ``fn`` compiled by numba (cached where a folder can be written, numpy's error
     model, no Python objects)."""
-    return numba.njit(cache=CACHE_DIR is not None, error_model="numpy")(fn)
+    if fn is None:
+        return lambda f: kernel(f, inline=inline)
+    return numba.njit(cache=CACHE_DIR is not None, error_model="numpy", inline="always" if inline else "never")(fn)

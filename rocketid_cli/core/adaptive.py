@@ -23,7 +23,7 @@ def noise_var(carry, noise, j):
     return max(carry.vb_beta[j] / carry.vb_alpha[j], noise.R_diag[j])
 
 
-@kernel
+@kernel(inline=True)
 def vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
     """The variational-Bayes measurement update (Särkkä and Nummenmaa 2009, diagonal R): each
     channel read gains half a sample of shape, and its scale takes half the posterior residual
@@ -42,23 +42,31 @@ def vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry
         beta_prior[a] = carry.vb_beta[j]
     for _ in range(cfg.adapt_iterations):
         C = S - R  # the predicted readings' covariance without the noise
-        Sinv_y = np.linalg.solve(S, y)
-        Sinv_C = np.linalg.solve(S, C)
-        resid = y - C @ Sinv_y  # the reading minus its posterior prediction (linearised)
-        spread = C - C @ Sinv_C
+        rhs = np.empty((n_sel, n_sel + 1))
+        for a in range(n_sel):
+            rhs[a, 0] = y[a]
+            for b in range(n_sel):
+                rhs[a, 1 + b] = C[a, b]
+        sol = ukf.solve_k(S, rhs)  # S⁻¹ [y | C]
         for a in range(n_sel):
             j = idx[a]
-            r2 = resid[a] ** 2
+            fit, seen = 0.0, 0.0
+            for b in range(n_sel):
+                fit += C[a, b] * sol[b, 0]
+                seen += C[a, b] * sol[b, 1 + a]
+            resid = y[a] - fit  # the reading minus its posterior prediction (linearised)
+            spread = C[a, a] - seen  # and the posterior's spread in it
+            r2 = resid**2
             if extra[j] > 0.0:
                 r2 = min(r2, gating**2 * (C[a, a] + noise_var(carry, noise, j)))
-            carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread[a, a], 0.0)
+            carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread, 0.0)
             R[a, a] = noise_var(carry, noise, j) + extra[j]
         xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
     watch_ceiling(idx, k, t, noise, cfg, carry, out)
     return xu, Pu
 
 
-@kernel
+@kernel(inline=True)
 def matching_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
     """The covariance-matching measurement update (Mehra 1972, innovation-based, diagonal R):
     each channel's variance is the forgetting-weighted mean of its innovation squared less the

@@ -157,22 +157,80 @@ def unscented_transform_k(points, wm, wc, noise):
 
 
 @kernel
+def solve_k(A, B):
+    """Return A⁻¹ B for a square A (m, m) and B (m, r), by Gaussian elimination with partial
+    pivoting (LAPACK's dgesv, unblocked: the innovation covariance is a few channels across).
+    Raises ``np.linalg.LinAlgError`` if A is singular; a nan in A gives nans, as dgesv does.
+    Written out rather than numba's ``np.linalg.solve``, whose LAPACK wrapper took a sixth of
+    the filter's compile time."""
+    m, r = B.shape
+    LU = A.copy()
+    X = B.copy()
+    for c in range(m):
+        p = c
+        for i in range(c + 1, m):
+            if abs(LU[i, c]) > abs(LU[p, c]):
+                p = i
+        if LU[p, c] == 0.0:
+            raise np.linalg.LinAlgError("the innovation covariance is singular")
+        if p != c:
+            for j in range(m):
+                LU[c, j], LU[p, j] = LU[p, j], LU[c, j]
+            for j in range(r):
+                X[c, j], X[p, j] = X[p, j], X[c, j]
+        for i in range(c + 1, m):
+            f = LU[i, c] / LU[c, c]
+            for j in range(c + 1, m):
+                LU[i, j] -= f * LU[c, j]
+            for j in range(r):
+                X[i, j] -= f * X[c, j]
+    for c in range(m - 1, -1, -1):
+        for j in range(r):
+            s = X[c, j]
+            for i in range(c + 1, m):
+                s -= LU[c, i] * X[i, j]
+            X[c, j] = s / LU[c, c]
+    return X
+
+
+@kernel
 def update_k(xp, Pp, sigmas, zs, z, R, wm, wc):
     """Measurement update from sigma points ``sigmas`` drawn from (xp, Pp) and their
     predicted readings ``zs``: return (x, P, innovation y, its covariance S, yᵀ S⁻¹ y)."""
     zbar, S = unscented_transform_k(zs, wm, wc, R)
     Pxz = cross_covariance_k(sigmas, xp, zs, zbar, wc)
-    y = z - zbar
-    m = y.size
-    rhs = np.empty((m, Pxz.shape[0] + 1))
-    rhs[:, :Pxz.shape[0]] = Pxz.T
-    rhs[:, Pxz.shape[0]] = y
-    sol = np.linalg.solve(S, rhs)  # S⁻¹ [Pxzᵀ | y] without forming S⁻¹
-    K = np.ascontiguousarray(sol[:, :Pxz.shape[0]].T)
-    x = xp + K @ y
-    P = Pp - K @ S @ np.ascontiguousarray(K.T)
-    P = 0.5 * (P + P.T)
-    return x, P, y, S, float(np.dot(y, sol[:, Pxz.shape[0]]))
+    n, m = Pxz.shape
+    y = np.empty(m)
+    rhs = np.empty((m, n + 1))
+    for a in range(m):
+        y[a] = z[a] - zbar[a]
+        for i in range(n):
+            rhs[a, i] = Pxz[i, a]
+        rhs[a, n] = y[a]
+    sol = solve_k(S, rhs)  # S⁻¹ [Pxzᵀ | y] without forming S⁻¹; K = (S⁻¹ Pxzᵀ)ᵀ = sol[:, :n]ᵀ
+    x = np.empty(n)
+    KS = np.zeros((n, m))
+    for i in range(n):
+        s = 0.0
+        for a in range(m):
+            s += sol[a, i] * y[a]
+            for b in range(m):
+                KS[i, b] += sol[a, i] * S[a, b]
+        x[i] = xp[i] + s
+    P = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            s = 0.0
+            for b in range(m):
+                s += KS[i, b] * sol[b, j]
+            P[i, j] = Pp[i, j] - s
+    for i in range(n):
+        for j in range(i):
+            P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
+    q = 0.0
+    for a in range(m):
+        q += y[a] * sol[a, n]
+    return x, P, y, S, q
 
 
 # --- the Python API ---------------------------------------------------------------------------

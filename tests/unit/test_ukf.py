@@ -115,3 +115,23 @@ def test_matches_filterpy_on_a_nonlinear_model():
         x, P = u.x, u.P
         np.testing.assert_allclose(x, ref.x, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(P, ref.P, rtol=1e-8, atol=1e-10)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 8), st.integers(1, 9), st.integers(0, 10_000))
+def test_solve_matches_lapack(m, r, seed):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(m, m)) + 0.1 * np.eye(m)
+    A[0, 0] = 0.0  # a zero on the diagonal needs the row exchange
+    B = rng.normal(size=(m, r))
+    if abs(np.linalg.det(A)) < 1e-6:
+        return
+    expected = np.linalg.solve(A, B)
+    scale = np.linalg.cond(A) * 1e-14 * max(1.0, np.abs(expected).max())
+    np.testing.assert_allclose(ukf.solve_k(A, B), expected, atol=scale)
+
+
+def test_solve_refuses_a_singular_matrix_and_carries_a_nan():
+    with pytest.raises(np.linalg.LinAlgError, match="singular"):
+        ukf.solve_k(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones((2, 1)))
+    assert np.isnan(ukf.solve_k(np.array([[1.0, np.nan], [0.0, 1.0]]), np.ones((2, 1)))).any()

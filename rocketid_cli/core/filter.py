@@ -379,7 +379,9 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
     if n_sel == 0:
         return _OK
     n_avail = n_sel
-    avail = sel[:n_avail].copy()
+    avail = np.empty(n_avail, dtype=np.int64)
+    for a in range(n_avail):
+        avail[a] = sel[a]
     out_now = np.zeros(m, dtype=np.bool_)
     exempt = np.zeros(m, dtype=np.bool_)  # out since a previous sample, for gate_release: taken
     for j in range(m):
@@ -397,8 +399,12 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                 extra[j] = cfg.transonic_var
     done = False
     while not done:
-        idx = sel[:n_sel].copy()
-        zs = idmodels.measure_points(sigmas, reads.state[idx], reads.bias[idx], reads.delay[idx], readings.elevator[k],
+        idx = np.empty(n_sel, dtype=np.int64)
+        state, bias, delay = np.empty(n_sel, dtype=np.int64), np.empty(n_sel, dtype=np.int64), np.empty(n_sel, dtype=np.int64)
+        for a in range(n_sel):  # written out: numba's fancy indexing compiles slowly
+            idx[a] = sel[a]
+            state[a], bias[a], delay[a] = reads.state[sel[a]], reads.bias[sel[a]], reads.delay[sel[a]]
+        zs = idmodels.measure_points(sigmas, state, bias, delay, readings.elevator[k],
                                      readings.mass[k], model.n_dyn, model.slots, model.drag_model, model.area, model.length,
                                      model.inertia, model.site)
         z = np.empty(n_sel)
@@ -517,15 +523,19 @@ def _run_steps(k0, k1, readings, reads, model, noise, cfg, carry, out):
             out.x[k, i] = x[i]
             out.std[k, i] = np.sqrt(max(P[i, i], 0.0))
             finite = finite and np.isfinite(x[i])
-        if keep:
-            for i in range(x.size):
-                for j in range(x.size):
+        for i in range(x.size):
+            for j in range(x.size):
+                finite = finite and np.isfinite(P[i, j])
+                if keep:
                     out.P_history[k, i, j] = P[i, j]
-        if not finite or not np.isfinite(P).all():
+        if not finite:
             return _NON_FINITE, 0.0
         mean_nis = divergence_watch_k(k, t, out.nis, carry.counters, cfg)
         if mean_nis > 0.0:
             return _DIVERGED, mean_nis
-        if np.isfinite(carry.dropped_at).all():
+        all_dropped = True
+        for a in range(carry.dropped_at.size):
+            all_dropped = all_dropped and np.isfinite(carry.dropped_at[a])
+        if all_dropped:
             return _NO_CHANNELS, 0.0
     return _OK, 0.0

@@ -253,7 +253,8 @@ def _fly_steps(k0, k1, dt, ignition, rail_length, elevation, controller_start, t
         on_rail = carry[0] != 0.0
         t = k * dt
         t_ign = t - ignition
-        states[k] = s
+        for j in range(10):  # written out: numba's row assignment compiles a formatted shape check
+            states[k, j] = s[j]
         if on_rail and np.hypot(s[X], s[H]) >= rail_length:
             on_rail = False
             carry[0] = 0.0

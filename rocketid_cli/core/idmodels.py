@@ -146,20 +146,20 @@ def model_record(layout: Layout, airframe: Airframe) -> ModelRecord:
 
 # --- the compiled model: one sigma point at a time, every point in one call -------------------
 
-@kernel
+@kernel(inline=True)
 def _term(row, slots, j):
     i = slots[j]
     return row[i] if i >= 0 else 0.0
 
 
-@kernel
+@kernel(inline=True)
 def _terms(row, slots):
     """Return the seven terms of eq. 4 carried by the state ``row`` (zero where not carried)."""
     return (_term(row, slots, 0), _term(row, slots, 1), _term(row, slots, 2), _term(row, slots, 3),
             _term(row, slots, 4), _term(row, slots, 5), _term(row, slots, 6))
 
 
-@kernel
+@kernel(inline=True)
 def _dynamic(row, n_dyn):
     """Return the dynamic states of ``row`` as a 5-tuple (the drag model's three, then zeros)."""
     return (row[0], row[1], row[2], row[3] if n_dyn > 3 else 0.0, row[4] if n_dyn > 4 else 0.0)
@@ -184,14 +184,14 @@ def _rates(d, p, elevator, mass, drag_model, area, length, inertia, site):
     """Return d/dt of the dynamic states ``d`` (a 5-tuple, see _dynamic) for the terms ``p``."""
     v = max(d[1], MIN_SPEED)
     if drag_model:
-        _, drag, _ = _loads(p, True, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
+        _, drag, _ = _loads(p, drag_model, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
         dh, dv, dgamma = eom.point_mass_point(d[0], v, d[2], 0.0, drag, mass, site)
         return dh, dv, dgamma, 0.0, 0.0
-    lift, drag, moment = _loads(p, False, d[0], d[1], d[3], d[4], elevator, area, length, site)
+    lift, drag, moment = _loads(p, drag_model, d[0], d[1], d[3], d[4], elevator, area, length, site)
     return eom.derivatives_point(d[0], v, d[2], d[3], d[4], -drag, lift, moment, mass, inertia, site)
 
 
-@kernel
+@kernel(inline=True)
 def _step(d, a, k):
     """Return d + a k for 5-tuples."""
     return d[0] + a * k[0], d[1] + a * k[1], d[2] + a * k[2], d[3] + a * k[3], d[4] + a * k[4]

@@ -92,20 +92,80 @@ def cholesky_repair_k(P):
     L = np.zeros((n, n))
     if cholesky_k(P, L):
         return L, REPAIR_NONE, 0.0
-    if not np.isfinite(P).all():
-        return L, REPAIR_FAILED, 0.0
-    S = 0.5 * (P + P.T)
-    scale = max(np.trace(S) / n, 1e-300)
+    S = np.empty((n, n))
+    trace = 0.0
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(P[i, j]):
+                return L, REPAIR_FAILED, 0.0
+            S[i, j] = 0.5 * (P[i, j] + P[j, i])
+        trace += S[i, i]
+    scale = max(trace / n, 1e-300)
+    jittered = S.copy()
     for k in range(6):
         jitter = scale * 10.0 ** (-12 + 2 * k)
-        if cholesky_k(S + jitter * np.eye(n), L):
+        for i in range(n):
+            jittered[i, i] = S[i, i] + jitter
+        if cholesky_k(jittered, L):
             return L, REPAIR_JITTER, jitter
-    vals, vecs = np.linalg.eigh(S)
+    vals, vecs = symmetric_eigen_k(S)
     floor = scale * 1e-9
-    fixed = (vecs * np.maximum(vals, floor)) @ vecs.T
-    if cholesky_k(0.5 * (fixed + fixed.T), L):
+    fixed = np.zeros((n, n))
+    for k in range(n):
+        lam = max(vals[k], floor)
+        for i in range(n):
+            for j in range(i + 1):
+                fixed[i, j] += lam * vecs[i, k] * vecs[j, k]
+    if cholesky_k(fixed, L):  # its lower triangle, which is what is read
         return L, REPAIR_CLIP, floor
     return L, REPAIR_FAILED, 0.0
+
+
+@kernel(inline=True)
+def symmetric_eigen_k(S):
+    """Return (eigenvalues, eigenvectors as columns) of the symmetric S by cyclic Jacobi
+    rotations (Golub and Van Loan, section 8.5), swept until the off-diagonal part is below
+    1e-15 of the matrix's norm. Written out rather than numba's ``np.linalg.eigh``, whose
+    LAPACK wrapper cost seconds of compiling for a path the filter rarely takes."""
+    n = S.shape[0]
+    A = S.copy()
+    V = np.zeros((n, n))
+    total = 0.0
+    for i in range(n):
+        V[i, i] = 1.0
+        for j in range(n):
+            total += A[i, j] ** 2
+    for _ in range(60):
+        off = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                off += A[i, j] ** 2
+        if not off > 1e-30 * total:  # also stops on nan
+            break
+        for p in range(n - 1):
+            for q in range(p + 1, n):
+                if A[p, q] == 0.0:
+                    continue
+                theta = (A[q, q] - A[p, p]) / (2.0 * A[p, q])
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for k in range(n):  # A <- A J (columns p and q)
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - s * akq
+                    A[k, q] = s * akp + c * akq
+                for k in range(n):  # A <- Jᵀ A (rows p and q)
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - s * aqk
+                    A[q, k] = s * apk + c * aqk
+                for k in range(n):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - s * vkq
+                    V[k, q] = s * vkp + c * vkq
+    vals = np.empty(n)
+    for i in range(n):
+        vals[i] = A[i, i]
+    return vals, V
 
 
 @kernel
@@ -122,7 +182,7 @@ def sigma_points_k(x, L):
     return out
 
 
-@kernel
+@kernel(inline=True)
 def weighted_mean_k(points, wm):
     """Return sum_i wm_i points_i."""
     n_points, m = points.shape

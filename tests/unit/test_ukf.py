@@ -135,3 +135,25 @@ def test_solve_refuses_a_singular_matrix_and_carries_a_nan():
     with pytest.raises(np.linalg.LinAlgError, match="singular"):
         ukf.solve_k(np.array([[1.0, 2.0], [2.0, 4.0]]), np.ones((2, 1)))
     assert np.isnan(ukf.solve_k(np.array([[1.0, np.nan], [0.0, 1.0]]), np.ones((2, 1)))).any()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 15), st.integers(0, 10_000))
+def test_symmetric_eigen_matches_lapack(n, seed):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    S = A + A.T
+    vals, vecs = ukf.symmetric_eigen_k(S)
+    np.testing.assert_allclose(np.sort(vals), np.linalg.eigvalsh(S), atol=1e-12 * np.abs(S).max() * n)
+    np.testing.assert_allclose(vecs @ np.diag(vals) @ vecs.T, S, atol=1e-12 * np.abs(S).max() * n)
+    np.testing.assert_allclose(vecs.T @ vecs, np.eye(n), atol=1e-12 * n)
+
+
+def test_an_indefinite_covariance_is_clipped():
+    P = np.diag([1.0, -0.5, 2.0])
+    P[0, 2] = P[2, 0] = 0.3
+    L, kind, floor = ukf.cholesky_repair_k(P)
+    assert kind == ukf.REPAIR_CLIP
+    vals, vecs = np.linalg.eigh(P)
+    expected = (vecs * np.maximum(vals, floor)) @ vecs.T
+    np.testing.assert_allclose(L @ L.T, expected, atol=1e-12)

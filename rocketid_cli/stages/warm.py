@@ -3,23 +3,50 @@
 It runs the bundled sample's chain in a temporary folder: a short simulated flight (the
 simulator's kernels), and identify on it with the full model, the drag model and the
 altitude alone (the filter's kernels for every model, and the elevator's), then the causal
-mode's short made-up stream (:func:`.causal.preload`). Nothing is
-written outside the temporary folder, except the cache itself.
+mode's short made-up stream (:func:`.causal.preload`). Nothing is written outside the
+temporary folder, except the cache itself.
+
+Where the cache is a folder, the two halves compile at once on two cores: a child process
+flies the short flight (the simulator's kernels) while this one runs the made-up stream (the
+filter's), and the chain then loads both from the cache.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
+from ..core import jit
 from ..tables import read_table, write_table
 from . import causal, identify, simulate
 from ..vehicle import default_vehicle
 
 COMMANDS = ("simulate", "identify")  # the commands whose kernels warm compiles (jit.mark_warm)
+_SIMULATOR = "from rocketid_cli.stages import warm; warm.simulator()"
+
+
+def simulator() -> None:
+    """Compile (or load) the simulator's kernels: the short flight that :func:`warm` identifies."""
+    with tempfile.TemporaryDirectory(prefix="rocketid-warm-") as d:
+        simulate.run(Path(d) / "flight.parquet", default_vehicle(), [], seed=0)
 
 
 def warm() -> None:
+    child = None
+    if jit.CACHE_DIR is not None:
+        env = {**os.environ, "ROCKETID_CACHE_DIR": str(jit.CACHE_DIR.parent)}
+        child = subprocess.Popen([sys.executable, "-c", _SIMULATOR], env=env, stdin=subprocess.DEVNULL,
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        causal.preload()  # the causal mode's (rocketid live): the same filter, and what it calls from Python
+    finally:
+        if child is not None:
+            _, err = child.communicate()
+    if child is not None and child.returncode:
+        raise RuntimeError(f"compiling the simulator's kernels failed: {err.strip().splitlines()[-1] if err.strip() else child.returncode}")
     with tempfile.TemporaryDirectory(prefix="rocketid-warm-") as d:
         tel = Path(d) / "flight.parquet"
         simulate.run(tel, default_vehicle(), [], seed=0)
@@ -30,4 +57,3 @@ def warm() -> None:
             write_table(path, {c: frame[c].to_numpy() for c in keep}, "telemetry", "warm", {}, [],
                         {k: v for k, v in meta.items() if k in ("vehicle", "liftoff_time", "burnout_time")})
             identify.identify(path)
-    causal.preload()  # the causal mode's (rocketid live): the same filter, and what it calls from Python

@@ -5,8 +5,8 @@ covariance matching; and the watch that drops a channel whose noise stays past i
 The kernels read and write the filter's records (:mod:`.filter`: ``carry`` holds each
 channel's inverse-gamma shape and scale, ``vb_alpha`` and ``vb_beta``, whose ratio is the
 variance; ``noise`` the given variances and the ceilings; ``cfg`` the settings; ``out`` the
-adapted noise written at each step). :func:`.filter.gated_update_k` calls one of the two
-updates once the gate has chosen the readings to take.
+adapted noise written at each step). :func:`.filter.gated_update_k` calls :func:`adapted_update`
+once the gate has chosen the readings to take.
 """
 
 from __future__ import annotations
@@ -24,65 +24,65 @@ def noise_var(carry, noise, j):
 
 
 @kernel(inline=True)
-def vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
-    """The variational-Bayes measurement update (Särkkä and Nummenmaa 2009, diagonal R): each
-    channel read gains half a sample of shape, and its scale takes half the posterior residual
-    squared plus half the posterior's spread in that reading; R and the update are refined
-    cfg.adapt_iterations times from the same sigma points. A channel whose adapted noise stays
-    above its ceiling for cfg.drop_time, once the gate applies (cfg.gate_after), is dropped
-    from the time it went over. A reading weighed down at the gate (``extra`` (m,) > 0, its
-    added variance) keeps that weight, and teaches the noise at most a reading at the gate
-    would (``gating`` sigmas): a spike barely moves the noise, a channel that stays out raises
-    it step by step. Return (x, P)."""
+def adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
+    """The measurement update with the noise adapted to the readings taken (diagonal R), given
+    the update (xu, Pu) already made with the noise before this step, its innovations y and
+    their covariance S. Return (x, P).
+
+    Variational Bayes (Särkkä and Nummenmaa 2009; the default): each channel read gains half a
+    sample of shape, and its scale takes half the posterior residual squared plus half the
+    posterior's spread in that reading; R and the update are refined cfg.adapt_iterations
+    times from the same sigma points.
+
+    Covariance matching (Mehra 1972, innovation-based; cfg.adapt_matching): each channel's
+    variance is the forgetting-weighted mean of its innovation squared less the predicted
+    reading's spread, S_jj - R_jj; the update is then made once with it. It keeps the weight
+    and the weighted sum in carry.vb_alpha and vb_beta, so the forgetting and
+    :func:`noise_var` are the VB's.
+
+    Either way the variance is never under the given R. A reading weighed down at the gate
+    (``extra`` (m,) > 0, its added variance) keeps that weight, and teaches the noise at most a
+    reading at the gate would (``gating`` sigmas): a spike barely moves the noise, a channel
+    that stays out raises it step by step. Then :func:`watch_ceiling`. (One call of the update
+    for both methods: each call site of ``ukf.update_k`` costs a second of compiling.)"""
     n_sel = idx.size
+    matching = cfg.adapt_matching
     beta_prior = np.empty(n_sel)
     for a in range(n_sel):
         j = idx[a]
-        carry.vb_alpha[j] += 0.5
-        beta_prior[a] = carry.vb_beta[j]
-    for _ in range(cfg.adapt_iterations):
-        C = S - R  # the predicted readings' covariance without the noise
-        rhs = np.empty((n_sel, n_sel + 1))
-        for a in range(n_sel):
-            rhs[a, 0] = y[a]
-            for b in range(n_sel):
-                rhs[a, 1 + b] = C[a, b]
-        sol = ukf.solve_k(S, rhs)  # S⁻¹ [y | C]
-        for a in range(n_sel):
-            j = idx[a]
-            fit, seen = 0.0, 0.0
-            for b in range(n_sel):
-                fit += C[a, b] * sol[b, 0]
-                seen += C[a, b] * sol[b, 1 + a]
-            resid = y[a] - fit  # the reading minus its posterior prediction (linearised)
-            spread = C[a, a] - seen  # and the posterior's spread in it
-            r2 = resid**2
+        if matching:
+            y2 = y[a] ** 2
             if extra[j] > 0.0:
-                r2 = min(r2, gating**2 * (C[a, a] + noise_var(carry, noise, j)))
-            carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread, 0.0)
+                y2 = min(y2, gating**2 * S[a, a])
+            carry.vb_alpha[j] += 1.0
+            carry.vb_beta[j] += y2 - (S[a, a] - R[a, a])
             R[a, a] = noise_var(carry, noise, j) + extra[j]
+        else:
+            carry.vb_alpha[j] += 0.5
+            beta_prior[a] = carry.vb_beta[j]
+    for _ in range(1 if matching else cfg.adapt_iterations):
+        if not matching:
+            C = S - R  # the predicted readings' covariance without the noise
+            rhs = np.empty((n_sel, n_sel + 1))
+            for a in range(n_sel):
+                rhs[a, 0] = y[a]
+                for b in range(n_sel):
+                    rhs[a, 1 + b] = C[a, b]
+            sol = ukf.solve_k(S, rhs)  # S⁻¹ [y | C]
+            for a in range(n_sel):
+                j = idx[a]
+                fit, seen = 0.0, 0.0
+                for b in range(n_sel):
+                    fit += C[a, b] * sol[b, 0]
+                    seen += C[a, b] * sol[b, 1 + a]
+                resid = y[a] - fit  # the reading minus its posterior prediction (linearised)
+                spread = C[a, a] - seen  # and the posterior's spread in it
+                r2 = resid**2
+                if extra[j] > 0.0:
+                    r2 = min(r2, gating**2 * (C[a, a] + noise_var(carry, noise, j)))
+                carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread, 0.0)
+                R[a, a] = noise_var(carry, noise, j) + extra[j]
         xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
-    watch_ceiling(idx, k, t, noise, cfg, carry, out)
-    return xu, Pu
-
-
-@kernel(inline=True)
-def matching_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
-    """The covariance-matching measurement update (Mehra 1972, innovation-based, diagonal R):
-    each channel's variance is the forgetting-weighted mean of its innovation squared less the
-    predicted reading's spread, S_jj - R_jj, never under the given R; the update is then made
-    once with it. It keeps the weight and the weighted sum in carry.vb_alpha and vb_beta, so
-    the forgetting and :func:`noise_var` are the VB's. A reading weighed down at the gate
-    (``extra`` > 0) counts at most as one at the gate (``gating`` sigmas). Return (x, P)."""
-    for a in range(idx.size):
-        j = idx[a]
-        y2 = y[a] ** 2
-        if extra[j] > 0.0:
-            y2 = min(y2, gating**2 * S[a, a])
-        carry.vb_alpha[j] += 1.0
-        carry.vb_beta[j] += y2 - (S[a, a] - R[a, a])
-        R[a, a] = noise_var(carry, noise, j) + extra[j]
-    xu, Pu, _y, _S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
     watch_ceiling(idx, k, t, noise, cfg, carry, out)
     return xu, Pu
 

@@ -35,7 +35,7 @@ from typing import NamedTuple
 import numpy as np
 
 from . import idmodels, ukf
-from .adaptive import matching_update, noise_var, vb_update
+from .adaptive import adapted_update, noise_var
 from .atmosphere import isa_point
 from .jit import kernel
 
@@ -438,11 +438,9 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                 out.innov[k, idx[a]] = y[a]
                 out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
             out.nis[k] = q / n_sel
-            if cfg.adapt_time > 0.0 and cfg.adapt_matching:
-                xu, Pu = matching_update(x, P, sigmas, zs, z, idx, y, S, R, k, t, noise, cfg, carry, out, extra, gating)
-            elif cfg.adapt_time > 0.0:
-                xu, Pu = vb_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
-                                       gating)
+            if cfg.adapt_time > 0.0:
+                xu, Pu = adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
+                                        gating)
             _assign(x, P, xu, Pu)
             done = True
         else:

@@ -2,11 +2,12 @@
 
     python benchmarks/compile_cost.py [--levels 3 2 1]
 
-For each optimisation level, in a fresh process with an empty cache folder of its own:
-`rocketid warm` (every kernel compiled, plus the warm-up's own short runs), then the same
-command again with the cache filled, and `identify` on a simulated 100 Hz flight (the best of
-three calls in one process, after a first call). Paired in one script, so the levels are
-compared under the same load.
+For each optimisation level, in fresh processes with an empty cache folder of their own:
+`rocketid identify` on a simulated 10 Hz flight with nothing compiled (a user's first run
+without `rocketid warm`), then `rocketid warm` into another empty folder (every kernel
+compiled, plus the warm-up's own short runs), the same command again with the cache filled,
+and `identify` on a simulated 100 Hz flight (the best of three calls in one process, after a
+first call). Paired in one script, so the levels are compared under the same load.
 """
 
 from __future__ import annotations
@@ -42,14 +43,19 @@ def main():
     with tempfile.TemporaryDirectory() as d:
         flight = Path(d) / "f100.parquet"
         subprocess.run(cli + ["simulate", "--seed", "3", "--rate", "100", "-o", str(flight), "-q"], check=True)
-        print(f"{'NUMBA_OPT':>9}  {'warm, empty cache':>17}  {'warm, filled':>12}  {'identify 100 Hz (best of 3)':>27}")
+        flight10 = Path(d) / "f10.parquet"
+        subprocess.run(cli + ["simulate", "--seed", "3", "-o", str(flight10), "-q"], check=True)
+        print(f"{'NUMBA_OPT':>9}  {'identify, empty cache':>21}  {'warm, empty cache':>17}  {'warm, filled':>12}  "
+              f"{'identify 100 Hz (best of 3)':>27}")
         for level in args.levels:
+            first = {**os.environ, "NUMBA_OPT": str(level), "ROCKETID_CACHE_DIR": str(Path(d) / f"first{level}")}
+            cold_identify = _timed(cli + ["identify", str(flight10), "-o", str(Path(d) / "id.parquet"), "-q"], first)
             env = {**os.environ, "NUMBA_OPT": str(level), "ROCKETID_CACHE_DIR": str(Path(d) / f"cache{level}")}
             cold = _timed(cli + ["warm", "-q"], env)
             filled = _timed(cli + ["warm", "-q"], env)
             run = subprocess.run([sys.executable, "-c", TIMING.format(path=str(flight))], env=env, check=True,
                                  capture_output=True, text=True)
-            print(f"{level:>9}  {cold:>15.1f} s  {filled:>10.1f} s  {float(run.stdout.split()[-1]):>25.2f} s")
+            print(f"{level:>9}  {cold_identify:>19.1f} s  {cold:>15.1f} s  {filled:>10.1f} s  {float(run.stdout.split()[-1]):>25.2f} s")
 
 
 if __name__ == "__main__":

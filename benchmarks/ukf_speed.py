@@ -63,7 +63,8 @@ def ours(layout, airframe, t, Z, de, mass, x0, P0, Q, R):
     from rocketid_cli.core import filter as ukf_filter
 
     dt = float(t[1] - t[0])
-    settings = ukf_filter.FilterSettings(gate=0.0, divergence_nis=1e12, max_substep=dt / N_SUB)
+    settings = ukf_filter.FilterSettings(gate=0.0, divergence_nis=1e12, max_substep=dt / N_SUB, adapt_time=0.0,
+                                         transonic_high=0.0)  # the textbook filter: no adaptive noise
     return ukf_filter.run(layout, airframe, t, Z, CHANNELS, de, mass, x0, P0, Q, R, settings).x
 
 

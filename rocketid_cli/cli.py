@@ -74,9 +74,10 @@ def _root(
     """
 
 
-# s to compile each command's kernels once on a two-core machine (rocketid warm into an empty
-# cache: 72-84 s in all, most of it the filter's step loop; docs/speed.md)
-COMPILE_SECONDS = {"identify": 60, "simulate": 15}
+# s to compile each command's kernels once on a two-core machine (identify into an empty cache:
+# 18.8 s, most of it the filter's step loop; rocketid warm, the simulator's at the same time on
+# the second core: 17.8 s; docs/speed.md)
+COMPILE_SECONDS = {"identify": 20, "simulate": 5}
 
 
 def _cache_note(quiet: bool, jit) -> None:

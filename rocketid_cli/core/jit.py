@@ -79,7 +79,7 @@ def _choose() -> tuple[Path | None, str | None]:
     fallback = Path(tempfile.gettempdir()) / f"rocketid-{os.getuid() if hasattr(os, 'getuid') else 'user'}" / "numba" / DIGEST
     where = "no home folder" if wanted is None else f"the kernel cache {wanted} cannot be written"
     if not _writable(fallback):
-        return None, f"{where}, nor {fallback}: the kernels compile in memory for this run (about a minute)"
+        return None, f"{where}, nor {fallback}: the kernels compile in memory for this run (about 20 s)"
     if wanted is not None and wanted.is_dir() and any(wanted.iterdir()):
         try:
             shutil.copytree(wanted, fallback, dirs_exist_ok=True)

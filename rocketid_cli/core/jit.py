@@ -151,3 +151,23 @@ def kernel(fn=None, *, inline=False):
     if fn is None:
         return lambda f: kernel(f, inline=inline)
     return numba.njit(cache=CACHE_DIR is not None, error_model="numpy", inline="always" if inline else "never")(fn)
+
+
+def _array_functions_without_blas() -> None:
+    """Import numba's array functions (which its first compiled call imports anyway) with
+    ``scipy.linalg`` hidden. Their module imports ``scipy.linalg.cython_blas`` only to learn
+    whether ``np.dot`` and ``np.linalg`` can compile; no kernel here uses them (the filter's
+    linear algebra is written out, :mod:`.ukf`), and importing scipy.linalg cost each command
+    about 0.25 s. Later imports of scipy.linalg work as usual."""
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    sys.modules["scipy.linalg"] = None  # import scipy.linalg... raises ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        del sys.modules["scipy.linalg"]
+
+
+_array_functions_without_blas()

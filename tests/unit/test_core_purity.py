@@ -17,3 +17,14 @@ def test_core_imports_numpy_only():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "", f"the numeric core pulled in {out}"
+
+
+def test_the_kernels_run_without_importing_scipy_linalg():
+    code = ("import sys, numpy as np\n"
+            "from rocketid_cli.core import ukf\n"
+            "ukf.solve_k(np.eye(2), np.ones((2, 1)))\n"
+            "print('scipy.linalg' in sys.modules)\n"
+            "import scipy.linalg\n"
+            "print(float(scipy.linalg.solve(np.eye(2), np.ones(2))[0]))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "1.0"]

@@ -1,14 +1,11 @@
 """``rocketid warm``: compile every numeric kernel into the cache ahead of the first run.
 
-It runs the bundled sample's chain in a temporary folder: a short simulated flight (the
-simulator's kernels), and identify on it with the full model, the drag model and the
-altitude alone (the filter's kernels for every model, and the elevator's), then the causal
-mode's short made-up stream (:func:`.causal.preload`). Nothing is written outside the
-temporary folder, except the cache itself.
-
-Where the cache is a folder, the two halves compile at once on two cores: a child process
-flies the short flight (the simulator's kernels) while this one runs the made-up stream (the
-filter's), and the chain then loads both from the cache.
+First the causal mode's short made-up stream (:func:`.causal.preload`: the filter's
+kernels) and, at the same time where the cache is a folder, a child process flying a short
+simulated flight (the simulator's): two cores at once. Then, in a temporary folder, that
+flight and identify on it with the full model, the drag model and the altitude alone (every
+model's and the elevator's kernels, most of them loaded from the cache by now). Nothing is
+written outside the temporary folder, except the cache itself.
 """
 
 from __future__ import annotations
@@ -39,14 +36,13 @@ def warm() -> None:
     if jit.CACHE_DIR is not None:
         env = {**os.environ, "ROCKETID_CACHE_DIR": str(jit.CACHE_DIR.parent)}
         child = subprocess.Popen([sys.executable, "-c", _SIMULATOR], env=env, stdin=subprocess.DEVNULL,
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         causal.preload()  # the causal mode's (rocketid live): the same filter, and what it calls from Python
     finally:
         if child is not None:
-            _, err = child.communicate()
-    if child is not None and child.returncode:
-        raise RuntimeError(f"compiling the simulator's kernels failed: {err.strip().splitlines()[-1] if err.strip() else child.returncode}")
+            child.wait()
+    # Whatever the child did not put in the cache (had it failed), the chain below compiles here.
     with tempfile.TemporaryDirectory(prefix="rocketid-warm-") as d:
         tel = Path(d) / "flight.parquet"
         simulate.run(tel, default_vehicle(), [], seed=0)

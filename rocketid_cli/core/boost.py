@@ -6,15 +6,16 @@ point mass of :func:`.eom.point_mass` driven by that specific force,
 
     dh/dt = V sin(gamma),  dV/dt = a_x - g sin(gamma),  dgamma/dt = -(g/V - V/r) cos(gamma),
 
-from rest at liftoff, integrated by :func:`.rk4.rk4_step` for every candidate launch angle at
-once; the path starts to turn once the vehicle has left a rail of the given length (else at
-BOOST_TURN_SPEED). The launch angle gamma_0 and the delay tau are the pair whose altitude
-history, read tau late (the pad altitude before liftoff), best matches the log's from liftoff
-to burnout: least squares on a grid (gamma_0 in BOOST_ANGLE_WINDOW_DEG steps about the
-vehicle's launch elevation where given, else BOOST_ANGLES_DEG; tau on BOOST_LAGS, refined by a
-parabola). The motion starts at liftoff, which the accelerometer times, and a barometer that
-lags shows it late: the boost separates the two. The same equations then carry V and gamma on
-to the window's start on the accelerometer alone (past any transient at burnout).
+from rest at liftoff, integrated by RK4 with :func:`.rk4.rk4_step`'s stages, compiled
+(:func:`_boost_paths`), for every candidate launch angle; the path starts to turn once the
+vehicle has left a rail of the given length (else at BOOST_TURN_SPEED). The launch angle
+gamma_0 and the delay tau are the pair whose altitude history, read tau late (the pad
+altitude before liftoff), best matches the log's from liftoff to burnout: least squares on
+a grid (gamma_0 in BOOST_ANGLE_WINDOW_DEG steps about the vehicle's launch elevation where
+given, else BOOST_ANGLES_DEG; tau on BOOST_LAGS, refined by a parabola). The motion starts
+at liftoff, which the accelerometer times, and a barometer that lags shows it late: the
+boost separates the two. The same equations then carry V and gamma on to the window's start
+on the accelerometer alone (past any transient at burnout).
 """
 
 from __future__ import annotations
@@ -23,9 +24,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .eom import point_mass
+from .eom import point_mass, point_mass_point
+from .jit import kernel
 from .events import climb_rate
-from .rk4 import rk4_step
 from .rules import (BOOST_ANGLE_WINDOW_DEG, BOOST_ANGLES_DEG, BOOST_LAGS, BOOST_MIN_SPEED, BOOST_TURN_SPEED, GRAVITY_TURN_MIN_CLIMB,
                     GRAVITY_TURN_SPAN)
 
@@ -63,24 +64,17 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
         gammas = launch_angle + np.radians(np.arange(-half, half + 1e-4, step))
         gammas = gammas[gammas <= np.pi / 2]
 
-    def rates(time, x):
-        """d/dt of x = [h, V, gamma, distance along the path] (4, candidates)."""
-        v = np.maximum(x[1], 1e-9)
-        dh, dv, dgamma = point_mass(x[0], v, x[2], 0.0, -np.interp(time, ts, a), 1.0, site_altitude)
-        on_rail = (x[3] < rail_length) if rail_length is not None else (x[1] <= BOOST_TURN_SPEED)
-        return np.stack([dh, dv, np.where(on_rail, 0.0, dgamma), v])
-
     grid = ts
     if max_step is not None and float(np.median(np.diff(ts))) < max_step:
         grid = np.append(np.arange(ts[0], ts[-1], max_step), ts[-1])
         grid = grid[np.concatenate([np.diff(grid) > 1e-9, [True]])]
+    # the specific force at each RK4 stage's time (rk4_step's t, t + dt/2 and t + dt)
+    dts = grid[1:] - grid[:-1]
+    stages = np.stack([np.interp(grid[:-1], ts, a), np.interp(grid[:-1] + 0.5 * dts, ts, a),
+                       np.interp(grid[:-1] + dts, ts, a)], axis=1)
     x = np.stack([np.full(gammas.size, h0), np.zeros(gammas.size), gammas, np.zeros(gammas.size)])
-    alt = np.empty((grid.size, gammas.size))
-    alt[0] = h0
-    for i in range(1, grid.size):
-        x = rk4_step(rates, grid[i - 1], x, grid[i] - grid[i - 1])
-        x[1] = np.maximum(x[1], 0.0)  # on the pad the thrust has not yet overcome gravity
-        alt[i] = x[0]
+    alt = _boost_paths(dts, stages, x, float(site_altitude), np.inf if rail_length is None else float(rail_length),
+                       rail_length is None)
     ok = np.isfinite(h) & fit
     tq, hq = ts[ok], h[ok]
     costs = np.empty((BOOST_LAGS.size, gammas.size))
@@ -102,6 +96,47 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
     if x[1, c] <= BOOST_MIN_SPEED:
         return None
     return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step)
+
+
+@kernel(inline=True)
+def _boost_rates(h, speed, gamma, distance, force, site_altitude, rail_length, by_speed):
+    """d/dt of [h, V, gamma, distance along the path] under the specific force ``force``: the
+    point mass with zero lift, its path held until it leaves the rail (or reaches
+    BOOST_TURN_SPEED, ``by_speed``)."""
+    v = max(speed, 1e-9)
+    dh, dv, dgamma = point_mass_point(h, v, gamma, 0.0, -force, 1.0, site_altitude)
+    on_rail = speed <= BOOST_TURN_SPEED if by_speed else distance < rail_length
+    return dh, dv, 0.0 if on_rail else dgamma, v
+
+
+@kernel
+def _boost_paths(dts, stages, x, site_altitude, rail_length, by_speed):
+    """Integrate every candidate (column) of ``x`` (4, candidates: h, V, gamma, distance) by
+    RK4, the stages of :func:`.rk4.rk4_step`, over the steps ``dts``, with the specific force
+    at each step's three stage times in ``stages`` (steps, 3); the speed is held at zero or
+    more (on the pad the thrust has not yet overcome gravity). Return the altitudes (steps +
+    1, candidates); ``x`` is left at the end state."""
+    alt = np.empty((dts.size + 1, x.shape[1]))
+    for c in range(x.shape[1]):
+        h, v, g, d = x[0, c], x[1, c], x[2, c], x[3, c]
+        alt[0, c] = h
+        for i in range(dts.size):
+            dt = dts[i]
+            f = 0.5 * dt
+            a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, by_speed)
+            a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, stages[i, 1], site_altitude,
+                                          rail_length, by_speed)
+            a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, stages[i, 1], site_altitude,
+                                          rail_length, by_speed)
+            a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, stages[i, 2], site_altitude,
+                                          rail_length, by_speed)
+            w = dt / 6.0
+            h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+            v = max(v, 0.0)
+            alt[i + 1, c] = h
+        x[0, c], x[1, c], x[2, c], x[3, c] = h, v, g, d
+    return alt
 
 
 def gravity_turn(t, altitude, liftoff, t_start, launch_angle, rail_length=None, site_altitude=0.0):

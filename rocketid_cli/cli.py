@@ -237,6 +237,18 @@ def identify(
     _guard(debug, work)
 
 
+def _apogee_summary(quiet, apogee):
+    """Print the reconstruction's apogee check: the log's apogee and each source's, flown on to it."""
+    if not apogee:
+        return
+    parts = [f"log {apogee['log']['altitude']:.0f} m"]
+    for source in ("identified", "table"):
+        if source in apogee:
+            a = apogee[source]
+            parts.append(f"{source} {a['altitude']:.0f} m ({a['altitude_difference']:+.0f})" if a else f"{source} still climbing")
+    _say(quiet, "  apogee: " + ", ".join(parts))
+
+
 def _identify_summary(quiet, result, output):
     """Print identify's warnings and its result: the model, the window, the estimates."""
     _warn(quiet, result.warnings)
@@ -304,6 +316,7 @@ def reconstruct(
             _say(quiet, f"  {q} RMSE of the change since the switch: " + ", ".join(parts))
         if m["verdict"]:
             _say(quiet, f"  identified closer to the telemetry than the table: {'yes' if m['verdict']['identified_closer'] else 'no'}")
+        _apogee_summary(quiet, m.get("apogee"))
 
     _guard(debug, work)
 
@@ -369,6 +382,7 @@ def run(
             with _kernels(quiet, "run", ("identify",)), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
             _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet")
+            _apogee_summary(quiet, line["apogee"])
             _say(quiet, f"wrote {out_dir}: telemetry, identification and reconstruction tables, report.html, report.md, metrics.json")
             return
         with _kernels(quiet, "run", ("identify",)), Progress(f"run {len(paths)} flights", quiet) as progress:

@@ -92,6 +92,33 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
     return out
 
 
+def coast_to_apogee(t0, h0, v0, gamma0, cd_of, mass, airframe, step=0.05, limit=600.0):
+    """Fly a zero-lift point mass from (h0, v0, gamma0) at ``t0`` until its climb stops, and
+    return (time, altitude) of its apogee (the peak of a parabola through the highest of the last five
+    steps), or None if it does not stop climbing within ``limit`` s. ``cd_of(t, mach, v)``
+    gives the drag coefficient; ``mass`` is constant (a coast). Already falling: None."""
+    S, site = airframe.reference_area, airframe.site_altitude
+    if not gamma0 > 0.0:
+        return None
+
+    def f(tt, x):
+        h, v = x[0], max(x[1], eom.MIN_SPEED)
+        _, _, rho, sound = isa_point(h + site)
+        return np.array(eom.point_mass(h, v, x[2], 0.0, 0.5 * rho * v * v * S * cd_of(tt, v / sound, v), mass, site))
+
+    ts, hs = [t0], [h0]
+    x = np.array([h0, v0, gamma0], dtype=float)
+    tt = t0
+    while tt < t0 + limit:
+        x = rk4_step(f, tt, x, step)
+        tt += step
+        ts.append(tt)
+        hs.append(float(x[0]))
+        if x[2] <= 0.0:
+            return peak(np.array(ts[-5:]), np.array(hs[-5:]))
+    return None
+
+
 def peak(t, y):
     """Return (time, value) of the maximum of ``y``, refined by a parabola through its neighbours."""
     k = int(np.nanargmax(y))

@@ -15,11 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import aero, idmodels
+from ..core.events import detect_apogee
 from ..core.eom import MIN_SPEED
-from ..core.reconstruct import Lerp, integrate, peak
+from ..core.reconstruct import Lerp, coast_to_apogee, integrate, peak
 from ..errors import InputError, UsageError
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
 from .common import fill_gaps, present, resolve_vehicle
+from .idresult import loaded_rows
 
 QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
 
@@ -37,6 +39,39 @@ def _table_coeffs(vehicle):
     def coeffs(_t, mach, alpha, de, omega, v):
         c = table.point(mach, alpha, de)
         return float(c[1]), float(c[0]), float(aero.damped_moment(c[2], c[3], omega, v, vehicle.reference_length))
+
+    return coeffs
+
+
+CURVE_BIN = 0.02  # Mach: the width of the bins the identified drag curve takes its medians in
+
+
+def identified_drag_curve(ident, site_altitude):
+    """Return (Mach, cd) nodes of the drag model's identified drag curve: the identification's
+    ``cd`` over the loaded coast (:func:`.idresult.loaded_rows`), its median in Mach bins of
+    :data:`CURVE_BIN` (at least three rows each) at the median Mach of the bin's rows, in
+    increasing Mach; None where the loaded coast has no rows. A single bin gives one node, a
+    constant. The drag model's cd0 follows the Mach number through the coast, so its final
+    value is the drag at the window's end, where the dynamic pressure is least; the curve is
+    the result (the warning on the final value says so too)."""
+    strong, _ = loaded_rows({c: ident[c].to_numpy(dtype=float) for c in ("velocity", "altitude", "cd")}, site_altitude)
+    if not strong.any():
+        return None
+    mach, cd = ident["mach"].to_numpy(dtype=float)[strong], ident["cd"].to_numpy(dtype=float)[strong]
+    bins = np.floor(mach / CURVE_BIN).astype(int)
+    nodes = [(float(np.median(mach[bins == b])), float(np.median(cd[bins == b]))) for b in np.unique(bins)
+             if np.count_nonzero(bins == b) >= 3]
+    if not nodes:
+        nodes = [(float(np.median(mach)), float(np.median(cd)))]
+    m, c = (np.array(v) for v in zip(*sorted(nodes)))
+    return m, c
+
+
+def _curve_coeffs(curve):
+    cd_of = Lerp(*curve)  # held beyond the loaded coast's Mach range, as np.interp holds
+
+    def coeffs(_t, mach, alpha, de, omega, v):
+        return 0.0, float(cd_of(mach)), 0.0
 
     return coeffs
 
@@ -105,6 +140,40 @@ def _events(t, series):
     return out
 
 
+def _apogee_check(tmeta, tel_t, tel_altitude, tw, series, ends, sources, mass, airframe):
+    """The apogee each source's coefficients reach, against the log's (a simulation's true one,
+    ingest's barometric one, else the telemetry's highest running median): where the source is falling at the window's end, its highest point in the
+    window; else the flight from the window's last state onwards as a zero-lift point mass (the attitude is
+    not known past the window; near apogee the lift does little) at the window's last mass,
+    with the source's drag at zero α and δe. None without the log's apogee; a source's entry is
+    None where it still climbs after 600 s."""
+    sim = tmeta.get("simulation") or {}
+    if sim.get("apogee") is not None and sim.get("apogee_time") is not None:
+        log = {"altitude": float(sim["apogee"]), "time": float(sim["apogee_time"]), "from": "the simulation's true apogee"}
+    elif tmeta.get("apogee") is not None and tmeta.get("apogee_time") is not None:
+        log = {"altitude": float(tmeta["apogee"]), "time": float(tmeta["apogee_time"]),
+               "from": "the log's barometric apogee (ingest)"}
+    else:
+        at, alt = detect_apogee(tel_t, tel_altitude)
+        if at is None:
+            return None
+        log = {"altitude": alt, "time": at, "from": "the telemetry's highest altitude (a running median)"}
+    out = {"log": log}
+    for source, coeffs in sources.items():
+        if not ends[source][2] > 0.0:  # falling at the window's end: its apogee is the window's highest point
+            (at, alt), flown = peak(tw, series[source]["altitude"]), 0.0
+        else:
+            cd_of = lambda tt, mach, v, c=coeffs: c(tt, mach, 0.0, 0.0, 0.0, v)[1]  # noqa: E731
+            found = coast_to_apogee(float(tw[-1]), *(float(v) for v in ends[source]), cd_of, float(mass), airframe)
+            if found is None:
+                out[source] = None
+                continue
+            (at, alt), flown = found, found[0] - float(tw[-1])
+        out[source] = {"altitude": alt, "time": at, "altitude_difference": alt - log["altitude"],
+                       "time_difference": at - log["time"], "flown_beyond_window_s": flown}
+    return out
+
+
 def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params="final",
                 mode="attitude") -> tuple[ReconstructResult, list]:
     """Integrate the two reconstructions and compare them with the telemetry; return (result, the vehicle files' input records)."""
@@ -127,8 +196,14 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     if tw.size < 3:
         raise InputError(f"the telemetry has {tw.size} samples in the identification window {w0:.2f} to {w1:.2f} s; "
                          "expected the telemetry the identification was made from", file=telemetry_path)
+    # The drag model's result is its drag curve in Mach (unless --params running asks for the
+    # history in time): it needs no convergence, so it is flown from the window's start.
+    curve = identified_drag_curve(ident, vehicle.site_altitude) if model == "drag" and params == "final" else None
     if switch is None:
-        if imeta.get("converged_at") is not None:
+        if curve is not None:
+            switch, switch_source = w0, ("the window's start: the drag model's result is its drag curve against Mach over "
+                                         "the loaded coast, flown from there")
+        elif imeta.get("converged_at") is not None:
             switch, switch_source = float(imeta["converged_at"]), "converged_at"
         else:
             switch, switch_source = w0 + 8.0, "window start + 8 s (the identification never converged)"
@@ -156,19 +231,26 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     if mode == "full" and model == "drag":
         warnings.append("the drag model has no moment: full mode reconstructs it as a zero-lift point mass")
         mode = "attitude"
+    # The start: the smoothed estimate where the identification has one (identify --smooth:
+    # the state the whole window supports), else the filter's first estimate, which is its
+    # prior (the boost fit's state) before any reading of the window corrected it.
+    smoothed = all(f"smoothed_{c}" in ident for c in ("altitude", "velocity", "flight_path"))
+    start = lambda c: float(ident[f"smoothed_{c}" if smoothed and f"smoothed_{c}" in ident else c].iloc[0])  # noqa: E731
+    start_from = "the smoothed estimate at the window's start" if smoothed else "the filter's first estimate (its prior)"
     if mode == "full":
-        x0 = [float(ident[c].iloc[0]) for c in ("altitude", "velocity", "pitch", "alpha", "pitch_rate")]
+        x0 = [start(c) for c in ("altitude", "velocity", "pitch", "alpha", "pitch_rate")]
         poorly = [p for p in ("cm_alpha", "cm_delta_e", "cm_q") if p in imeta["parameters"] and imeta["parameters"][p]["rel_std_pct"] > 20]
         if poorly:
             warnings.append(f"C_m was not well identified ({', '.join(poorly)} relative sigma over 20 %): the full reconstruction's "
                             "attitude is only as good as that")
     else:
-        x0 = [float(ident["altitude"].iloc[0]), float(ident["velocity"].iloc[0]), float(ident["flight_path"].iloc[0])]
+        x0 = [start("altitude"), start("velocity"), start("flight_path")]
 
     names = [p for p in aero.ALL_PARAMETERS if p in imeta["parameters"]]
     history = np.column_stack([ident[p].to_numpy(dtype=float) for p in names])
     final = np.array([imeta["parameters"][p]["value"] for p in names])
-    identified = _identified_coeffs(model, names, t_id, history, final, params == "running", vehicle)
+    identified = (_curve_coeffs(curve) if curve is not None
+                  else _identified_coeffs(model, names, t_id, history, final, params == "running", vehicle))
     sources = {}
     if vehicle.aero_table is not None:
         table = _table_coeffs(vehicle)
@@ -187,8 +269,10 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     telemetry_from = {q: ("telemetry" if present(tel, q) else "filter estimate") for q in QUANTITIES}
     telemetry_from["pitch"] = pitch_source if pitch is not None else telemetry_from["pitch"]
     series = {"telemetry": telemetry}
+    ends = {}
     for source, coeffs in sources.items():
         x = integrate(tw, x0, mode, coeffs, mass, airframe, elevator, pitch if mode == "attitude" else None)
+        ends[source] = (x[-1, 0], x[-1, 1], x[-1, 2] if mode == "attitude" else x[-1, 2] - x[-1, 3])
         if mode == "attitude":
             rec = {"altitude": x[:, 0], "velocity": x[:, 1], "pitch": pitch, "alpha": None if pitch is None else pitch - x[:, 2]}
         else:
@@ -217,6 +301,8 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
             }
     verdict = {}
     events = _events(tw, series)
+    apogee = _apogee_check(tmeta, tt, tel["altitude"].to_numpy(dtype=float) if present(tel, "altitude") else None, tw, series, ends,
+                           sources, mass[-1], airframe)
     if "table" in sources:
         for q in ("altitude", "velocity"):
             ident_m, table_m = metrics[q]["identified"]["change_after_switch"], metrics[q]["table"]["change_after_switch"]
@@ -230,10 +316,11 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
                     a, b = metrics[q]["identified"][part], metrics[q]["table"][part]
                     if a and b and a[stat] != b[stat]:
                         votes[f"{q} {stat.replace('_', ' ')} ({part.replace('_', ' ')})"] = a[stat] < b[stat]
-        diff_i, diff_t = events["identified"]["difference"], events["table"]["difference"]
-        for k in ("apogee_altitude", "apogee_time"):
-            if diff_i[k] is not None and diff_t[k] is not None and abs(diff_i[k]) != abs(diff_t[k]):
-                votes[k.replace("_", " ")] = abs(diff_i[k]) < abs(diff_t[k])
+        if apogee is not None and apogee["identified"] is not None and apogee["table"] is not None:
+            for k in ("altitude", "time"):
+                a, b = abs(apogee["identified"][f"{k}_difference"]), abs(apogee["table"][f"{k}_difference"])
+                if a != b:
+                    votes[f"apogee {k}"] = a < b
         favour = sum(votes.values())
         if votes:
             verdict["measures"] = votes
@@ -247,12 +334,18 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
         "params": params,
         "model": model,
         "attitude_from": pitch_source,
+        "start_from": start_from,
         "telemetry_from": telemetry_from,
         "sources": list(sources),
         "table": "used" if "table" in sources else "absent: the vehicle has no coefficient table",
+        "identified_from": ("the identified drag curve (cd's median in Mach bins of "
+                            f"{CURVE_BIN:g} over the loaded coast, held beyond it)" if curve is not None
+                            else f"the {'running' if params == 'running' else 'final'} estimates"),
+        "drag_curve": None if curve is None else {"mach": curve[0].tolist(), "cd": curve[1].tolist()},
         "window": {"start": w0, "end": w1},
         "metrics": metrics,
         "events": events,
+        "apogee": apogee,
         "warnings": warnings,
     }
     return ReconstructResult(columns=columns, metadata=metadata, warnings=warnings), vehicle_inputs

@@ -112,6 +112,8 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
         "high_correlations": imeta.get("high_correlations", []),
         "reconstruction": {"switch_time": rmeta["switch_time"], "switch_source": rmeta["switch_source"], "mode": rmeta["mode"],
                            "metrics": rmeta["metrics"], "events": rmeta["events"], "verdict": rmeta.get("verdict"),
+                           "apogee": rmeta.get("apogee"), "start_from": rmeta.get("start_from"),
+                           "identified_from": rmeta.get("identified_from"),
                            "estimated": [q for q, src in rmeta.get("telemetry_from", {}).items() if src == "filter estimate"]},
         "warnings": [*tmeta.get("warnings", []), *imeta.get("warnings", []), *rmeta.get("warnings", [])],
     }

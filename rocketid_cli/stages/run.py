@@ -99,16 +99,20 @@ def _chain(log, out, tel, ident, recon, map_path, vehicle_path, is_telemetry, pr
         vehicle = load_vehicle(vehicle_path) if vehicle_path is not None else None
         ingest.run(log, tel, map_path, vehicle, vehicle_path)
     step(1, "identify")
-    identified = identify.run(tel, ident, vehicle_path if is_telemetry else None, **identify_options)
+    # smoothed (offline), so that the reconstructions start from the state the whole window
+    # supports rather than the filter's prior (docs/method.md, "reconstruct")
+    smooth = not identify_options.get("causal")
+    identified = identify.run(tel, ident, vehicle_path if is_telemetry else None, smooth=smooth, **identify_options)
     step(2, "reconstruct")
-    reconstruct.run(tel, ident, recon)
+    rebuilt = reconstruct.run(tel, ident, recon)
     step(3, "report")
     summary = report.run(tel, ident, recon, [out / "report.html", out / "report.md"], out / "metrics.json")
     m = summary.metrics
     verdict = m["reconstruction"]["verdict"]
     return {"log": str(log), "folder": str(out), "model": m["model"], "converged_at": m["converged_at"],
             "cd0": m["parameters"].get("cd0"), "identified_closer": None if verdict is None else verdict["identified_closer"],
-            "warnings": len(m["warnings"]), "error": None, "identify": identified}
+            "warnings": len(m["warnings"]), "error": None, "identify": identified,
+            "apogee": rebuilt.metadata.get("apogee")}
 
 
 def _worker(args):
@@ -116,6 +120,7 @@ def _worker(args):
     try:
         line = run_one(log, out, map_path, vehicle_path, identify_options=options)
         line.pop("identify")  # the index needs only its line
+        line.pop("apogee")
         return line
     except RocketidError as exc:
         return {"log": str(log), "folder": str(out), "error": str(exc), "exit_code": exc.exit_code}

@@ -56,9 +56,11 @@ def _fly():
 
 
 @pytest.fixture(scope="module")
-def identified(tmp_path_factory):
+def flight(tmp_path_factory):
+    """The folder with the log, its map and vehicle; RocketPy's truth; its apogee (s, m above the pad)."""
     d = tmp_path_factory.mktemp("rocketpy")
     t, altitude, specific_force, truth = _fly()
+    k = int(np.argmax(altitude))
     rng = np.random.default_rng(7)
     pad = np.arange(-PAD, 0.0, 1 / RATE)
     time = np.concatenate([pad, t]) + PAD
@@ -72,6 +74,12 @@ def identified(tmp_path_factory):
     (d / "vehicle.toml").write_text(f'name = "rocketpy"\nmass = {DRY_MASS}\nreference_area = {np.pi * RADIUS**2}\n'
                                     f'reference_length = 2.4\ninertia = 6.3\nsite_altitude = {ELEVATION}\n'
                                     '[launch]\nelevation_deg = 85.0\n')
+    return d, truth, (float(t[k] + PAD), float(altitude[k]))
+
+
+@pytest.fixture(scope="module")
+def identified(flight):
+    d, truth, _ = flight
     cmd = [sys.executable, "-m", "rocketid_cli"]
     for args in (["ingest", "log.csv", "--map", "map.toml", "--vehicle", "vehicle.toml", "--output", "tel.parquet"],
                  ["identify", "tel.parquet", "--output", "id.parquet"]):
@@ -105,3 +113,18 @@ def test_the_mach_number_and_the_bias_match_the_flight(identified):
     assert mach_err.max() < 0.02, f"Mach number off by up to {mach_err.max():.4f}"
     bias = meta["biases"]["accel_x"]
     assert abs(bias["value"] - 0.1) < 3 * bias["std"] + 0.01, f"axial bias {bias['value']:.4f} ± {bias['std']:.4f}, logged with 0.1"
+
+
+def test_run_flies_the_identified_drag_curve_to_rocketpys_apogee(flight):
+    # `rocketid run` as a user runs it: the reconstruction starts from the smoothed state at the
+    # window's start and flies the identified drag curve on to where the climb stops; RocketPy's
+    # rocket is passive, so the zero-lift point mass is its trajectory but for the weathercocking.
+    d, _, (t_apo, h_apo) = flight
+    done = subprocess.run([sys.executable, "-m", "rocketid_cli", "run", "log.csv", "--map", "map.toml", "--vehicle", "vehicle.toml",
+                           "--out-dir", "out", "--quiet"], cwd=d, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(d / "out" / "reconstruction.parquet", "reconstruction")
+    assert meta["start_from"].startswith("the smoothed estimate") and meta["switch_time"] == meta["window"]["start"]
+    apogee = meta["apogee"]["identified"]
+    assert abs(apogee["altitude"] / h_apo - 1) < 0.005, f"apogee {apogee['altitude']:.1f} m against RocketPy's {h_apo:.1f} m"
+    assert abs(apogee["time"] - t_apo) < 0.3, f"apogee at {apogee['time']:.2f} s against RocketPy's {t_apo:.2f} s"

@@ -57,9 +57,6 @@ def test_jackpot_firm_log_with_a_tilted_imu_and_pressure_altitude():
     assert len(m["gaps"]) == 1 and m["gaps"][0]["duration"] > 1000
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the identified drag (cd0 1.15) reconstructs the climb no closer than the design "
-                                       "Cd 0.38 (altitude RMSE ratio 0.99, speed 1.29); with the adaptive noise the filter no "
-                                       "longer takes the FIRM unit's accelerometer as exactly as it did (cd0 1.42, ratio under 0.8)")
 def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
     # The team's design Cd 0.38 against the flight's: the airbrakes deployed early in the
     # coast (metadata.json), so the identified drag reconstructs the climb more closely.
@@ -69,13 +66,16 @@ def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
 
     tel, ident = tmp_path / "t.parquet", tmp_path / "i.parquet"
     ingest_run(JACKPOT, tel, MAPS / "jackpot.toml", load_vehicle(MAPS / "jackpot_vehicle.toml"), MAPS / "jackpot_vehicle.toml")
-    identify.run(tel, ident)
+    identify.run(tel, ident, smooth=True)  # as `rocketid run` does: the reconstructions start from the smoothed state
     result, _ = reconstruct.reconstruct(tel, ident)
     v = result.metadata["verdict"]
     assert v["identified_closer"], v
     assert v["altitude"]["ratio"] < 0.8, f"expected the identified altitude error well under the design Cd's, got ratio {v['altitude']['ratio']:.2f}"
-    apogee = result.metadata["events"]["telemetry"]["apogee_altitude"]
-    assert abs(apogee / 762.28 - 1) < 0.02
+    # Flown on to their apogees (measured: the log 768 m, the identified drag 963 m, the design
+    # Cd 1127 m): both overshoot, the identified one by a little over half as much.
+    apogee = result.metadata["apogee"]
+    assert abs(apogee["log"]["altitude"] / 762.28 - 1) < 0.02
+    assert abs(apogee["identified"]["altitude_difference"]) < 0.6 * abs(apogee["table"]["altitude_difference"]), apogee
 
 
 def _altos_shape(tmp_path, name, columns, insert=None):

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from rocketid_cli.core import idmodels
-from rocketid_cli.core.reconstruct import integrate, peak
+from rocketid_cli.core.reconstruct import coast_to_apogee, integrate, peak
 from rocketid_cli.errors import UsageError
 from rocketid_cli.stages import identify, reconstruct, simulate
 from rocketid_cli.tables import read_table
@@ -74,3 +74,40 @@ def test_events_on_a_flight_whose_apogee_is_known_analytically():
     assert t_apo == pytest.approx(vz / 9.80665, rel=2e-3)
     assert h_apo == pytest.approx(100.0 + vz**2 / (2 * 9.80665), rel=2e-3)
     assert x[:, 1].min() == pytest.approx(150.0 * np.cos(np.radians(60.0)), rel=1e-3)  # the horizontal speed at apogee
+
+
+def test_a_coast_flown_on_to_its_apogee_in_vacuum():
+    # No drag from h0 = 100 m, V0 = 150 m/s, gamma0 = 60 deg: apogee h0 + (V0 sin gamma0)² / 2g
+    # at V0 sin gamma0 / g after the start (gravity at 9.80665 to 0.05 %).
+    airframe = idmodels.Airframe(0.01, 1.0, 1.0, 0.0)
+    vz = 150.0 * np.sin(np.radians(60.0))
+    t_apo, h_apo = coast_to_apogee(3.0, 100.0, 150.0, np.radians(60.0), lambda *a: 0.0, 10.0, airframe)
+    assert t_apo - 3.0 == pytest.approx(vz / 9.80665, rel=2e-3)
+    assert h_apo == pytest.approx(100.0 + vz**2 / (2 * 9.80665), rel=2e-3)
+    # Drag lowers it; a coast already falling has no apogee ahead.
+    _, h_drag = coast_to_apogee(3.0, 100.0, 150.0, np.radians(60.0), lambda *a: 0.5, 10.0, airframe)
+    assert h_drag < h_apo - 10.0
+    assert coast_to_apogee(3.0, 100.0, 150.0, -0.1, lambda *a: 0.0, 10.0, airframe) is None
+
+
+def test_the_drag_model_flies_its_drag_curve_from_the_window_start(tmp_path):
+    # The drag model's cd0 follows the Mach number, so its result is the curve, not the final
+    # value: the identified reconstruction flies the curve from the window's start (the smoothed
+    # state with --smooth) and each source is flown on to its apogee. Measured on this guided
+    # flight (truth cd 10 % over the table): the log 1848 m, the identified 1819 m, the table
+    # 1849 m; the zero-lift point mass misses the guidance's lift, so no source is within 1 %.
+    tel, ident = tmp_path / "f.parquet", tmp_path / "id.parquet"
+    simulate.run(tel, default_vehicle(), [], seed=5, truth_scale="cd=1.10,cl=0.90", rate_hz=20.0)
+    identify.run(tel, ident, model="drag", smooth=True)
+    m = reconstruct.reconstruct(tel, ident)[0].metadata
+    assert m["switch_time"] == m["window"]["start"] and m["switch_source"].startswith("the window's start")
+    assert m["start_from"] == "the smoothed estimate at the window's start" and "drag curve" in m["identified_from"]
+    mach, cd = np.array(m["drag_curve"]["mach"]), np.array(m["drag_curve"]["cd"])
+    assert mach.size >= 5 and np.all(np.diff(mach) > 0) and np.all((cd > 0.3) & (cd < 0.6)), m["drag_curve"]
+    apogee = m["apogee"]
+    assert apogee["log"]["from"] == "the simulation's true apogee"
+    for source in ("identified", "table"):
+        assert abs(apogee[source]["altitude_difference"]) < 0.03 * apogee["log"]["altitude"], apogee
+    # --params running keeps the history in time and the switch at converged_at.
+    running = reconstruct.reconstruct(tel, ident, params="running")[0].metadata
+    assert running["drag_curve"] is None and running["switch_source"] != m["switch_source"]

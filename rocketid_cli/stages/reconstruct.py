@@ -67,6 +67,33 @@ def identified_drag_curve(ident, site_altitude):
     return m, c
 
 
+APOGEE_MISMATCH = 0.03  # the identified curve's apogee this far (relative) from the log's is warned of
+
+
+def _apogee_scale(t0, x0, curve, mass, airframe, target):
+    """The factor on the drag curve with which a zero-lift point mass from ``x0`` (h, V, gamma)
+    at ``t0`` reaches the apogee ``target``: the secant method from 1, to 0.2 % of the target
+    (at most five flights); None where it does not settle."""
+    cd_of = Lerp(*curve)
+    apogee = lambda k: (coast_to_apogee(t0, *x0, lambda tt, mach, v: k * cd_of(mach), mass, airframe) or (None, None))[1]  # noqa: E731
+    k0, f0 = 1.0, apogee(1.0)
+    if f0 is None:
+        return None
+    f0 -= target
+    k1 = 1.0 + 2.0 * f0 / target  # an apogee moves by about half as much as the drag, the other way
+    for _ in range(4):
+        f1 = apogee(k1)
+        if f1 is None or not k1 > 0.0:
+            return None
+        f1 -= target
+        if abs(f1) < 0.002 * target:
+            return k1
+        if f1 == f0:
+            return None
+        k0, f0, k1 = k1, f1, k1 - f1 * (k1 - k0) / (f1 - f0)
+    return None
+
+
 def _curve_coeffs(curve):
     cd_of = Lerp(*curve)  # held beyond the loaded coast's Mach range, as np.interp holds
 
@@ -303,6 +330,18 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     events = _events(tw, series)
     apogee = _apogee_check(tmeta, tt, tel["altitude"].to_numpy(dtype=float) if present(tel, "altitude") else None, tw, series, ends,
                            sources, mass[-1], airframe)
+    if curve is not None and apogee is not None and apogee.get("identified"):
+        miss, log_h = apogee["identified"]["altitude_difference"], apogee["log"]["altitude"]
+        if abs(miss) > APOGEE_MISMATCH * log_h:
+            k = _apogee_scale(w0, x0, curve, float(mass[-1]), airframe, log_h)
+            apogee["identified"]["drag_scale_to_log"] = k
+            scale = "" if k is None else f"; the curve x {k:.2f} reproduces the log's apogee"
+            warnings.append(f"flown from the window's start, the identified drag curve reaches {log_h + miss:.0f} m, {miss:+.0f} m "
+                            f"({100 * miss / log_h:+.1f} %) from the log's {log_h:.0f} m apogee{scale}: the accelerometer and the "
+                            "barometer disagree over the coast (the mass does not enter: both fly the deceleration the "
+                            "accelerometer measured). Check the accelerometer's scale and bias, and the barometer's "
+                            "standard-atmosphere height, which on a day 10 K warmer than the standard is about 3.5 % short "
+                            "of the real climb")
     if "table" in sources:
         for q in ("altitude", "velocity"):
             ident_m, table_m = metrics[q]["identified"]["change_after_switch"], metrics[q]["table"]["change_after_switch"]

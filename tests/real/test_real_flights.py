@@ -180,6 +180,41 @@ def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name, requ
     _follows_team(*outcomes(name), name)
 
 
+APOGEES = {  # name: the identified drag curve's apogee against the log's, measured (%), flown from the smoothed start
+    "telemega": +4.4, "telemetrum": +2.8, "jackpot": +25.4, "ndrt": -0.8, "camoes": +1.8, "genesis": -3.9,
+    "halcyon": +3.4, "lince": +7.9,
+}
+
+
+@pytest.mark.parametrize("name", sorted(APOGEES))
+def test_the_identified_drag_is_flown_to_the_logs_apogee(outcomes, name):
+    # `run` flies each reconstruction on to its apogee; where the identified curve misses the
+    # log's by over 3 %, the warning gives the factor on the curve that would reach it.
+    done, out = outcomes(name)
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(out / "reconstruction.parquet", "reconstruction")
+    apogee = meta["apogee"]
+    miss = 100 * apogee["identified"]["altitude_difference"] / apogee["log"]["altitude"]
+    assert miss == pytest.approx(APOGEES[name], abs=0.5), f"the identified apogee {miss:+.1f} % from the log's"
+    warned = [w for w in json.loads((out / "metrics.json").read_text())["warnings"] if "reaches" in w and "apogee" in w]
+    assert bool(warned) == (abs(miss) > 3.0), warned
+    if warned:
+        k = apogee["identified"]["drag_scale_to_log"]
+        assert k is not None and (k > 1) == (miss > 0) and f"x {k:.2f}" in warned[0], (k, warned)
+
+
+def test_the_teams_curve_reaches_the_prometheus_apogee(outcomes):
+    # The team's k-omega CFD curve, flown from the same smoothed start, reaches the barometric
+    # apogee within 1.5 % on both loggers (measured -1.1 % and 0.0 %), where the identified curve
+    # overshoots (+4.4 and +2.8 %): the accelerometer's drag is short of what the barometer's climb
+    # needs, by the factor the warning gives (1.16 on the TeleMega).
+    for name in ("telemega", "telemetrum"):
+        done, out = outcomes(name)
+        _, meta = read_table(out / "reconstruction.parquet", "reconstruction")
+        table = meta["apogee"]["table"]
+        assert abs(table["altitude_difference"]) < 0.015 * meta["apogee"]["log"]["altitude"], (name, meta["apogee"])
+
+
 def test_the_telemega_result_says_it_is_ill_conditioned_on_the_launch_section(outcomes):
     done, out = outcomes("telemega")
     assert done.returncode == 0, done.stderr

@@ -40,7 +40,7 @@ def main():
             ingest.run(log, tel, log.parent / "map.toml", vehicle, log.parent / "vehicle.toml")
             times["ingest"] = time.perf_counter() - t
             t = time.perf_counter()
-            identify.run(tel, ident)
+            identify.run(tel, ident, smooth=True)  # as `rocketid run` runs it
             times["identify"] = time.perf_counter() - t
             t = time.perf_counter()
             reconstruct.run(tel, ident, recon)

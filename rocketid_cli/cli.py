@@ -249,8 +249,9 @@ def _apogee_summary(quiet, apogee):
     _say(quiet, "  apogee: " + ", ".join(parts))
 
 
-def _identify_summary(quiet, result, output):
-    """Print identify's warnings and its result: the model, the window, the estimates."""
+def _identify_summary(quiet, result, output, smoothed=True):
+    """Print identify's warnings and its result: the model, the window, the estimates (and the
+    smoother's, unless ``smoothed`` is false: `run` smooths only for the reconstruction's start)."""
     _warn(quiet, result.warnings)
     m = result.metadata
     _say(quiet, f"wrote {output}: model {m['model']} ({m['model_reason']})")
@@ -275,7 +276,7 @@ def _identify_summary(quiet, result, output):
     for name, d in m.get("delays", {}).items():
         sigma = f"± {d['std']:.3g} s" if d["std"] is not None else f"s (a grid search in {d['grid_step']:g} s steps)"
         _say(quiet, f"  delay {name:8s} {d['value']:10.4g} {sigma}  ({d['source']})")
-    if m["smoothed"]:
+    if m["smoothed"] and smoothed:
         _say(quiet, "smoothed (offline, window mean):")
         for name, p in m["smoothed"]["parameters"].items():
             _say(quiet, f"  {name:14s} {p['value']:10.4g} ± {p['std']:.3g}")
@@ -381,7 +382,7 @@ def run(
         if len(paths) == 1:
             with _kernels(quiet, "run", ("identify",)), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
-            _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet")
+            _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet", smoothed=False)
             _apogee_summary(quiet, line["apogee"])
             _say(quiet, f"wrote {out_dir}: telemetry, identification and reconstruction tables, report.html, report.md, metrics.json")
             return

@@ -57,7 +57,7 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
     ``mode`` is "attitude" (x = [h, V, gamma], ``pitch`` (K,) or None) or "full"
     (x = [h, V, phi, alpha, omega]). ``mass`` and ``elevator`` are (K,) arrays.
     """
-    S, L, I, site = airframe.reference_area, airframe.reference_length, airframe.inertia, airframe.site_altitude
+    S, L, inertia, site = airframe.reference_area, airframe.reference_length, airframe.inertia, airframe.site_altitude
     mass_of = Lerp(t, mass)
     de_of = (lambda tt: 0.0) if elevator is None else Lerp(t, elevator)
     pitch_of = None if pitch is None else Lerp(t, pitch)
@@ -77,7 +77,7 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
         lift, drag, moment = eom.loads(q, cl, cd, cm, S, L)
         xx = x.copy()
         xx[1] = v
-        return eom.rhs(xx, lift, drag, moment, 0.0, m, I, site)
+        return eom.rhs(xx, lift, drag, moment, 0.0, m, inertia, site)
 
     out = np.empty((t.size, len(x0)))
     x = np.array(x0, dtype=float)

@@ -42,7 +42,7 @@ def _filterpy_case(log, identified):
     layout = idmodels.Layout(meta["model"], params, biases)
     names = list(layout.names)
     vehicle = vehicle_from_metadata(meta["vehicle"], str(identified))
-    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    airframe = idmodels.Airframe.of(vehicle)
     frame, _ = read_table(log, "telemetry")
     w = meta["window"]
     sub = frame[(frame["time"] >= w["start"]) & (frame["time"] <= w["end"])]

@@ -50,7 +50,7 @@ def setup(steps):
     t = frame["time"].to_numpy()
     Z = np.column_stack([frame[c].to_numpy() for c in CHANNELS])
     layout = idmodels.Layout("full", aero.FULL, ())
-    airframe = idmodels.Airframe(v.reference_area, v.reference_length, v.inertia, v.site_altitude)
+    airframe = idmodels.Airframe.of(v)
     x0 = np.array([frame["altitude"].iloc[0], frame["velocity"].iloc[0], frame["pitch"].iloc[0], 0.0, frame["pitch_rate"].iloc[0],
                    12.0, 7.0, 0.4, 1.8, -1.5, -3.0, -10.0])
     P0 = np.diag(np.array([3, 1, 0.02, 0.03, 0.02, 3.6, 2.2, 0.12, 1.0, 0.5, 1.0, 3.0]) ** 2)

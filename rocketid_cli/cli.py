@@ -198,6 +198,9 @@ def ingest(
         _say(quiet, f"wrote {output}: {m['rows_written']} rows, {t[0]:.2f} to {t[-1]:.2f} s ({m['source_format']}); "
                     f"channels {', '.join(ok)}" + (f"; dropped {', '.join(dropped)}" if dropped else "")
                     + (f"; {events}" if events else "") + f"; {len(m['gaps'])} gaps")
+        air = m["atmosphere"]
+        if air["site_temperature"] is not None:
+            _say(quiet, f"  altitude: {air['altitude']}")
 
     _guard(debug, work)
 

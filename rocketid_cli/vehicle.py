@@ -2,7 +2,8 @@
 
 Contract keys (docs/contract.md): ``name``, ``mass`` (kg, unpowered), ``reference_area`` (m²),
 ``reference_length`` (m), ``inertia`` (kg m², I_z), ``site_altitude`` (m above sea level),
-``aero_table`` (CSV path relative to the vehicle file).
+``aero_table`` (CSV path relative to the vehicle file), and ``site_temperature`` (K, the air's
+temperature at the site on the day; absent: the standard atmosphere's).
 
 Simulation sections, all optional except ``[motor]`` for ``simulate``: ``[motor]``,
 ``[launch]``, ``[controller]``, ``[servo]``, ``[excitation]``, ``[sensors]`` (with one
@@ -217,6 +218,14 @@ class Vehicle:
     sensors: SensorSpec
     truth: dict  # cd/cl/cm -> scale
     launch_given: bool = False  # the file has a [launch] section (its elevation is then known)
+    site_temperature: float | None = None  # K, the air at the site on the day (None: standard)
+
+    @property
+    def temperature_offset(self) -> float:
+        """The day's air against the standard atmosphere at the site (K; 0 without ``site_temperature``)."""
+        from .core.atmosphere import temperature_offset
+
+        return temperature_offset(self.site_altitude, self.site_temperature)
 
     def to_metadata(self) -> dict:
         """Return a JSON-able record that :func:`vehicle_from_metadata` turns back into this vehicle."""
@@ -346,6 +355,14 @@ def _truth(sec: _Section | None) -> dict:
     return {k: v for k, v in out.items() if v != 1.0}
 
 
+def _site_temperature(top: _Section) -> float | None:
+    """The air's temperature at the site (K), refused with a hint where it looks like Celsius."""
+    raw = top.data.get("site_temperature")
+    if isinstance(raw, (int, float)) and not isinstance(raw, bool) and -60.0 <= raw < 100.0:
+        top._fail("site_temperature", f"kelvin, from 220 to 330 ({raw:g} degC is {raw + 273.15:g} K)", raw)
+    return top.number("site_temperature", None, low=220.0, high=330.0)
+
+
 def parse_vehicle(text: str, source: str, table_loader) -> Vehicle:
     """Parse vehicle TOML ``text``; ``table_loader(name)`` returns the AeroTable it names."""
     try:
@@ -359,6 +376,7 @@ def parse_vehicle(text: str, source: str, table_loader) -> Vehicle:
     length = top.number("reference_length", positive=True)
     inertia = top.number("inertia", positive=True)
     site = top.number("site_altitude", 0.0, low=-500.0, high=9000.0)
+    site_temperature = _site_temperature(top)
     table_file = top.string("aero_table", None)
     motor_sec = top.sub("motor")
     vehicle = Vehicle(
@@ -380,6 +398,7 @@ def parse_vehicle(text: str, source: str, table_loader) -> Vehicle:
         sensors=_sensors(top.sub("sensors")),
         truth=_truth(top.sub("truth")),
         launch_given="launch" in data,
+        site_temperature=site_temperature,
     )
     top.finish()
     if vehicle.motor is not None and vehicle.motor.propellant_mass <= 0 and max(vehicle.motor.thrust) > 0:

@@ -13,7 +13,11 @@ model's structure. What differs from the model the tool fits:
 - the log is a vendor's CSV: time in ms, baro altitude in ft, accelerations in g, the gyro
   in deg/s, pitch and the four fin angles in deg with a roll trim on the fins;
 - the barometer lags (a first-order 0.06 s), every channel has noise, and the IMU channels
-  have biases.
+  have biases;
+- ``warm=dT`` flies a day dT warmer than standard: the air's temperature falls at the standard
+  lapse from the site's standard temperature plus dT, the pressure follows from hydrostatic
+  balance anchored at the site's standard pressure, and the barometer reports what a logger
+  computes from it, the standard atmosphere's height for the pressure (so short of the climb).
 
 `fly()` returns the log's text, its column map, a vehicle file and the truth sampled at the
 log's times. `faulty=True` doubles the biases, drops 1.5 s of rows in the coast and puts
@@ -58,12 +62,29 @@ def mass(t: float) -> tuple[float, float]:
     return DRY_MASS + PROPELLANT * left, I_DRY + (I_WET - I_DRY) * left
 
 
-def atmosphere(z: float) -> tuple[float, float]:
-    """Density and speed of sound of the ISA troposphere at a geometric height z (m)."""
+def _air(z: float, warm: float) -> tuple[float, float]:
+    """Temperature and pressure at a geometric height z (m): the ISA troposphere, or on a day
+    ``warm`` K warmer, a linear lapse from the site's standard temperature plus ``warm`` with the
+    pressure anchored at the site's standard pressure (hydrostatic balance, constant g)."""
     h = R_EARTH * z / (R_EARTH + z)  # geopotential
-    temp = 288.15 - 0.0065 * h
-    p = 101325.0 * (temp / 288.15) ** (G0 / (0.0065 * R_AIR))
+    if warm == 0.0:
+        temp = 288.15 - 0.0065 * h
+        return temp, 101325.0 * (temp / 288.15) ** (G0 / (0.0065 * R_AIR))
+    t_site, p_site = _air(SITE, 0.0)
+    h_site = R_EARTH * SITE / (R_EARTH + SITE)
+    temp = t_site + warm - 0.0065 * (h - h_site)
+    return temp, p_site * (temp / (t_site + warm)) ** (G0 / (0.0065 * R_AIR))
+
+
+def atmosphere(z: float, warm: float = 0.0) -> tuple[float, float]:
+    """Density and speed of sound at a geometric height z (m) (:func:`_air`)."""
+    temp, p = _air(z, warm)
     return p / (R_AIR * temp), math.sqrt(1.4 * R_AIR * temp)
+
+
+def standard_height(p: float) -> float:
+    """What a logger computes from a pressure: the ISA troposphere's height for it (m)."""
+    return 288.15 / 0.0065 * (1.0 - (p / 101325.0) ** (0.0065 * R_AIR / G0))
 
 
 def coefficients(mach: float, alpha: float, delta: float, qhat: float) -> tuple[float, float, float]:
@@ -136,14 +157,14 @@ class Controller:
         return max(-self.limit, min(self.limit, d))
 
 
-def _rates(t, s, delta, wind):
+def _rates(t, s, delta, wind, warm=0.0):
     """Derivatives of [x, z, vx, vz, theta, q] (inertial, z above sea level)."""
     _, z, vx, vz, theta, q = s
     m, inertia = mass(t)
     wx, wz = wind.at(t, z - SITE)
     ax_air, az_air = vx - wx, vz - wz
     v = math.hypot(ax_air, az_air)
-    rho, a = atmosphere(z)
+    rho, a = atmosphere(z, warm)
     gam = math.atan2(az_air, ax_air)
     alpha = theta - gam
     cl, cd, cm = coefficients(v / a, alpha, delta, q * L_REF / max(v, 1.0))
@@ -155,16 +176,16 @@ def _rates(t, s, delta, wind):
     return np.array([vx, vz, fx / m, fz / m - g, q, qs * L_REF * cm / inertia]), (fx / m, fz / m, alpha, v / a, cl, cd, cm)
 
 
-def _derivative(t, s, delta, wind):
-    return _rates(t, s, delta, wind)[0]
+def _derivative(t, s, delta, wind, warm=0.0):
+    return _rates(t, s, delta, wind, warm)[0]
 
 
-def _on_rail(t, s):
+def _on_rail(t, s, warm=0.0):
     """Motion along the rail: no rotation, and no sinking back before the thrust lifts it."""
     _, z, vx, vz, theta, _ = s
     m, _ = mass(t)
     v = math.hypot(vx, vz)
-    rho, _ = atmosphere(z)
+    rho, _ = atmosphere(z, warm)
     along = thrust(t) / m - G0 * math.sin(theta) - 0.5 * rho * v * v * S_REF * 0.45 / m
     if v <= 0.0 and along < 0.0:
         along = 0.0
@@ -173,7 +194,7 @@ def _on_rail(t, s):
 
 
 @functools.lru_cache(maxsize=4)
-def integrate(doublets: bool, seed: int, gusts: bool = True) -> dict:
+def integrate(doublets: bool, seed: int, gusts: bool = True, warm: float = 0.0) -> dict:
     """The flight from ignition to 1.5 s past apogee on the DT grid (the gusts drawn from
     ``seed``; without ``gusts`` the wind is the steady profile alone)."""
     rng = np.random.default_rng([seed, 0])
@@ -188,16 +209,17 @@ def integrate(doublets: bool, seed: int, gusts: bool = True) -> dict:
         if not rail and round(t / DT) % 10 == 0:  # the controller's 50 Hz
             cmd = ctrl.command(t, s[4], s[5])
         ddelta = max(-ctrl.rate, min(ctrl.rate, (cmd - delta) / ctrl.tau))
-        f = _on_rail if rail else functools.partial(_derivative, delta=delta, wind=wind)
+        f = functools.partial(_on_rail, warm=warm) if rail else functools.partial(_derivative, delta=delta, wind=wind,
+                                                                                    warm=warm)
         k1 = f(t, s)
         k2 = f(t + DT / 2, s + DT / 2 * k1)
         k3 = f(t + DT / 2, s + DT / 2 * k2)
         k4 = f(t + DT, s + DT * k3)
         if rail:
             fx, fz = (k1[2], k1[3] + G0)
-            rows.append((t, *s, delta, fx, fz, 0.0, math.hypot(s[2], s[3]) / atmosphere(s[1])[1], 0.0, 0.45, 0.0, True))
+            rows.append((t, *s, delta, fx, fz, 0.0, math.hypot(s[2], s[3]) / atmosphere(s[1], warm)[1], 0.0, 0.45, 0.0, True))
         else:
-            _, extra = _rates(t, s, delta, wind)
+            _, extra = _rates(t, s, delta, wind, warm)
             rows.append((t, *s, delta, *extra, False))
         s = s + DT / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         delta += ddelta * DT
@@ -251,9 +273,11 @@ rail_length = {RAIL}
 """
 
 
-def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gusts: bool = True):
-    """One flight: (log text, map text, vehicle text, truth dict at the log's times)."""
-    f = integrate(doublets, seed, gusts)
+def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gusts: bool = True, warm: float = 0.0,
+        tell_temperature: bool = True):
+    """One flight: (log text, map text, vehicle text, truth dict at the log's times). On a warm
+    day the vehicle file gives the site's air temperature unless ``tell_temperature`` is false."""
+    f = integrate(doublets, seed, gusts, warm)
     rng = np.random.default_rng([seed, 1, int(rate_hz), int(faulty)])  # the sensors' noise
     moving = np.flatnonzero(np.hypot(f["vx"], f["vz"]) > 0.0)
     first = int(moving[0])  # the logger starts at liftoff: no pad samples
@@ -270,7 +294,12 @@ def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gus
         lag[k] = lag[k - 1] + a * (f["z"][k] - lag[k - 1])
     scale = 2.0 if faulty else 1.0
     burning = t < BURN
-    alt = lag[idx] - SITE + rng.normal(0.0, 0.6, n)
+    if warm == 0.0:
+        height = lag[idx] - SITE
+    else:  # the logger's standard-atmosphere height of the pressure, above the pad's
+        pad = standard_height(_air(SITE, warm)[1])
+        height = np.array([standard_height(_air(z, warm)[1]) for z in lag[idx]]) - pad
+    alt = height + rng.normal(0.0, 0.6, n)
     bx = f["fx"][idx] * np.cos(theta) + f["fz"][idx] * np.sin(theta)  # specific force, body axes
     by = -f["fx"][idx] * np.sin(theta) + f["fz"][idx] * np.cos(theta)
     acc_noise = np.where(burning, 2.5, 0.15)  # m/s²: the motor's vibration
@@ -301,4 +330,9 @@ def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gus
         lines.append(f"{ms[k]}," + ",".join(vals))
     truth = {c: f[c][idx] for c in ("t", "mach", "alpha", "cl", "cd", "cm", "delta")}
     truth["t"] = ms / 1000.0
-    return "\n".join(lines) + "\n", MAP, VEHICLE, truth
+    vehicle = VEHICLE
+    if warm != 0.0 and tell_temperature:
+        vehicle = vehicle.replace(f"site_altitude = {SITE}\n", f"site_altitude = {SITE}\n"
+                                  f"site_temperature = {_air(SITE, warm)[0]:.2f}   # K, the air at the pad on the day\n")
+        assert "site_temperature" in vehicle
+    return "\n".join(lines) + "\n", MAP, vehicle, truth

@@ -113,3 +113,106 @@ def pressure_altitude(p):
         dh_iso = -R_AIR * t_b / G0 * np.log(p / p_b)
     h = _H_BASE[layer] + np.where(isothermal, dh_iso, dh_grad)
     return R0_GEOPOTENTIAL * h / (R0_GEOPOTENTIAL - h)
+
+
+# --- the day's air: the standard atmosphere offset by a constant temperature --------------------
+#
+# A barometer measures pressure; a logger (or ingest) turns it into height through the standard
+# atmosphere. On a day warmer than standard by dT, the air between two pressure levels is
+# thicker by (T + dT) / T, so the geometric height gained is
+#
+#     dz/dh_std = (T_std(h_std) + dT) / T_std(h_std)
+#
+# with h_std the standard-atmosphere height of the same pressure. In the troposphere, with
+# T_std(h) = T0 + L h taken on the geometric height (the geopotential correction of a term
+# that is itself a few percent is below 1e-5 of it), that integrates to
+#
+#     z - z_site = (h_std - h_site) + (dT / L) ln(T_std(h_std) / T_std(h_site))
+#
+# and above the tropopause (11 km) the gain is linear at (216.65 + dT) / 216.65 (the site is below
+# it: the vehicle file holds it under 9 km). The pressure at
+# a height is the standard atmosphere's at its h_std, anchored at the site; the temperature is
+# T_std(h_std) + dT, and the density and the speed of sound follow from those. dT = 0 is the
+# standard atmosphere, bit for bit.
+
+_T0, _L0, _H_TROPO = 288.15, -0.0065, 11000.0
+_T_TROPO = _T0 + _L0 * _H_TROPO
+
+
+@kernel
+def _gain(h_std, site, dtemp):
+    """Return the geometric height above ``site`` gained up to the standard height ``h_std``
+    (both m above sea level), and its derivative d z / d h_std."""
+    hi = min(h_std, _H_TROPO)
+    z = (hi - site) + dtemp / _L0 * np.log((_T0 + _L0 * hi) / (_T0 + _L0 * site))
+    slope = 1.0 + dtemp / (_T0 + _L0 * hi)
+    if h_std > _H_TROPO:
+        slope = 1.0 + dtemp / _T_TROPO
+        z += (h_std - _H_TROPO) * slope
+    return z, slope
+
+
+@kernel
+def standard_height_point(h, site, dtemp):
+    """Return the standard-atmosphere height (m above sea level) whose pressure is found
+    ``h`` metres (geometric) above ``site`` on a day warmer than standard by ``dtemp`` K:
+    Newton's method on :func:`_gain`, three steps (below 1e-9 m on any small rocket's climb)."""
+    if dtemp == 0.0:
+        return h + site
+    t_site = _T0 + _L0 * site
+    x = site + h * t_site / (t_site + dtemp)
+    for _ in range(3):
+        z, slope = _gain(x, site, dtemp)
+        x -= (z - h) / slope
+    return x
+
+
+@kernel
+def air_point(h, site, dtemp):
+    """Return (temperature K, pressure Pa, density kg/m³, speed of sound m/s) at ``h`` metres
+    (geometric) above a site at ``site`` m above sea level, on a day whose air is ``dtemp`` K
+    warmer than the standard atmosphere's (the offset atmosphere above; 0: :func:`isa_point`)."""
+    if dtemp == 0.0:
+        return isa_point(h + site)
+    t_std, p, _, _ = isa_point(standard_height_point(h, site, dtemp))
+    temperature = t_std + dtemp
+    return temperature, p, p / (R_AIR * temperature), np.sqrt(GAMMA * R_AIR * temperature)
+
+
+@kernel
+def _air_fill(h, site, dtemp, out):
+    for i in range(h.size):
+        out[0, i], out[1, i], out[2, i], out[3, i] = air_point(h[i], site, dtemp)
+
+
+def air(height, site=0.0, dtemp=0.0):
+    """Return (temperature K, pressure Pa, density kg/m³, speed of sound m/s) at geometric
+    ``height`` above the site (m, any shape), in the offset atmosphere of :func:`air_point`."""
+    if dtemp == 0.0:
+        return isa(np.asarray(height, dtype=float) + site)
+    h = np.asarray(height, dtype=float)
+    out = np.empty((4, h.size))
+    _air_fill(np.ascontiguousarray(h).reshape(-1), float(site), float(dtemp), out)
+    return tuple(out[i].reshape(h.shape) for i in range(4))
+
+
+def temperature_offset(site, site_temperature):
+    """Return the day's offset from the standard atmosphere (K), given the air's temperature at
+    the site (K; None: the standard atmosphere, 0)."""
+    if site_temperature is None:
+        return 0.0
+    return float(site_temperature) - float(isa_point(float(site))[0])
+
+
+def geometric_height(standard_height, site, dtemp):
+    """Return the geometric height above the site (m) of a standard-atmosphere height above it
+    (a barometer's reading: what loggers and ingest compute), on a day ``dtemp`` K warmer than
+    standard. NaN stays NaN."""
+    h = np.asarray(standard_height, dtype=float)
+    if dtemp == 0.0:
+        return h.copy()
+    x = site + h
+    hi = np.minimum(x, _H_TROPO)
+    with np.errstate(invalid="ignore"):
+        z = (hi - site) + dtemp / _L0 * np.log((_T0 + _L0 * hi) / (_T0 + _L0 * site))
+        return np.where(x > _H_TROPO, z + (x - _H_TROPO) * (1.0 + dtemp / _T_TROPO), z)

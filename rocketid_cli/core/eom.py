@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .atmosphere import isa
+from .atmosphere import air
 from .earth import R_EARTH, gravity_point
 from .jit import kernel
 
@@ -36,14 +36,15 @@ H, V, PHI, ALPHA, OMEGA = range(5)
 MIN_SPEED = 1.0  # m/s: a speed below this is held here in the equations (no division by ~0)
 
 
-def dynamic_pressure(altitude, velocity, site_altitude=0.0):
-    """Return q = rho(h) V² / 2 (Pa) for altitude above the site (m) and airspeed (m/s)."""
-    return 0.5 * isa(np.asarray(altitude) + site_altitude)[2] * np.asarray(velocity) ** 2
+def dynamic_pressure(altitude, velocity, site_altitude=0.0, dtemp=0.0):
+    """Return q = rho(h) V² / 2 (Pa) for altitude above the site (m) and airspeed (m/s), in air
+    ``dtemp`` K warmer than the standard atmosphere."""
+    return 0.5 * air(altitude, site_altitude, dtemp)[2] * np.asarray(velocity) ** 2
 
 
-def air_data(altitude, velocity, site_altitude=0.0):
+def air_data(altitude, velocity, site_altitude=0.0, dtemp=0.0):
     """Return (dynamic pressure Pa, Mach number) in one atmosphere evaluation."""
-    _, _, rho, sound = isa(np.asarray(altitude) + site_altitude)
+    _, _, rho, sound = air(altitude, site_altitude, dtemp)
     v = np.asarray(velocity)
     return 0.5 * rho * v**2, v / sound
 

@@ -36,7 +36,7 @@ import numpy as np
 
 from . import idmodels, ukf
 from .adaptive import adapted_update, noise_var
-from .atmosphere import isa_point
+from .atmosphere import air_point
 from .jit import kernel
 
 
@@ -343,7 +343,8 @@ def predict_k(x, P, dt, elevator, mass, model, noise, cfg):
         return x, P, kind, amount
     n_sub = max(1, int(np.ceil(dt / cfg.max_substep - 1e-9)))
     sig = idmodels.propagate_points(ukf.sigma_points_k(x, L), dt, n_sub, elevator, mass, model.n_dyn, model.slots,
-                                    model.drag_model, model.area, model.length, model.inertia, model.site)
+                                    model.drag_model, model.area, model.length, model.inertia, model.site,
+                                    model.dtemp)
     xp, Pp = ukf.unscented_transform_k(sig, noise.wm, noise.wc, noise.Q_rate * dt)
     return xp, Pp, kind, amount
 
@@ -366,7 +367,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
         out.noise_std[k, j] = np.sqrt(noise_var(carry, noise, j))
     transonic = False
     if cfg.transonic_high > 0.0:  # the barometer's transonic stretch, by the predicted Mach number
-        mach = x[1] / isa_point(x[0] + model.site)[3]
+        mach = x[1] / air_point(x[0], model.site, model.dtemp)[3]
         transonic = cfg.transonic_low <= mach <= cfg.transonic_high
     out.transonic[k] = transonic
     sel = np.empty(m, dtype=np.int64)
@@ -406,7 +407,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
             state[a], bias[a], delay[a] = reads.state[sel[a]], reads.bias[sel[a]], reads.delay[sel[a]]
         zs = idmodels.measure_points(sigmas, state, bias, delay, readings.elevator[k],
                                      readings.mass[k], model.n_dyn, model.slots, model.drag_model, model.area, model.length,
-                                     model.inertia, model.site)
+                                     model.inertia, model.site, model.dtemp)
         z = np.empty(n_sel)
         R = np.zeros((n_sel, n_sel))
         for a in range(n_sel):

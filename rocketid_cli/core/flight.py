@@ -31,7 +31,7 @@ import numpy as np
 
 from . import aero as aero_model
 from . import eom
-from .atmosphere import isa_point
+from .atmosphere import air_point
 from .earth import R_EARTH, gravity, gravity_point
 from .interp import interpolate_point, strides_of
 from .jit import kernel
@@ -101,6 +101,7 @@ class FlightSetup:
     doublet_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # s after ignition
     doublet_amplitude: float = 0.0  # rad
     doublet_duration: float = 0.0  # s, whole doublet (+A then -A)
+    temperature_offset: float = 0.0  # K, the day's air against the standard atmosphere
 
 
 @kernel
@@ -190,7 +191,7 @@ def mass_inertia(setup: FlightSetup, t_ign):
 
 def aero_state(setup: FlightSetup, s, aero):
     """Return (q, mach, elevator, cd, cl, cm_total) for states ``s`` (..., 10)."""
-    q, mach = eom.air_data(s[..., H], s[..., V], setup.site_altitude)
+    q, mach = eom.air_data(s[..., H], s[..., V], setup.site_altitude, setup.temperature_offset)
     elevator = s[..., FINS] @ FIN_MIX
     coeffs = aero(mach, s[..., ALPHA], elevator)
     v = np.maximum(s[..., V], 1e-3)
@@ -204,13 +205,14 @@ def _rates(s, t_ign, command, on_rail, c, motor_time, motor_thrust, motor_cum, m
     """Fill ``ds`` with ds/dt (module docstring) at time after ignition ``t_ign``.
 
     ``c`` holds the constants: dry mass, dry inertia, propellant mass, area, length, site
-    altitude, servo tau, rate and limit."""
+    altitude, servo tau, rate and limit, and the day's temperature offset."""
     dry_mass, dry_inertia, propellant, area, length, site, tau, rate, limit = c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8]
+    dtemp = c[9]
     thrust = thrust_at_point(t_ign, motor_time, motor_thrust)
     mass = dry_mass + propellant * (1.0 - impulse_fraction_point(t_ign, motor_time, motor_thrust, motor_cum, motor_slope))
     inertia = dry_inertia * mass / dry_mass
     h, v, phi, alpha, omega = s[H], s[V], s[PHI], s[ALPHA], s[OMEGA]
-    _, _, rho, sound = isa_point(h + site)
+    _, _, rho, sound = air_point(h, site, dtemp)
     q = 0.5 * rho * v**2
     elevator = 0.25 * s[6] + 0.25 * s[7] - 0.25 * s[8] - 0.25 * s[9]  # FIN_MIX
     x = np.empty(3)
@@ -336,7 +338,7 @@ def fly(setup: FlightSetup, aero, dt, end_time=None, progress=None):
     carry = np.array([1.0, np.nan, np.nan, setup.controller_start, 0.0, 0.0])
     m = setup.motor
     c = np.array([setup.dry_mass, setup.dry_inertia, m.propellant_mass, setup.reference_area, setup.reference_length,
-                  setup.site_altitude, setup.servo_tau, setup.servo_rate, setup.servo_max])
+                  setup.site_altitude, setup.servo_tau, setup.servo_rate, setup.servo_max, setup.temperature_offset])
     grid, sizes, flat = aero.grid_data()
     f64 = lambda a: np.ascontiguousarray(a, dtype=float)  # noqa: E731
     for k0 in range(0, n_max, CHUNK):

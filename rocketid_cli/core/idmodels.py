@@ -21,7 +21,7 @@ import numpy as np
 
 from . import aero, eom
 from .eom import MIN_SPEED
-from .atmosphere import isa_point
+from .atmosphere import air_point
 from .jit import kernel
 
 DYNAMIC = {
@@ -40,6 +40,13 @@ class Airframe:
     reference_length: float
     inertia: float
     site_altitude: float
+    temperature_offset: float = 0.0  # K, the day's air against the standard atmosphere
+
+    @classmethod
+    def of(cls, vehicle) -> Airframe:
+        """The airframe of a :class:`rocketid_cli.vehicle.Vehicle` (read by attribute: core imports no shell)."""
+        return cls(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude,
+                   vehicle.temperature_offset)
 
 
 @dataclass(frozen=True)
@@ -116,6 +123,7 @@ class ModelRecord(NamedTuple):
     length: float  # m, L_ref
     inertia: float  # kg m², I_z
     site: float  # m above sea level
+    dtemp: float  # K, the day's air against the standard atmosphere (core.atmosphere.air_point)
 
 
 def channel_record(layout: Layout, channels) -> ChannelRecord:
@@ -141,7 +149,8 @@ def channel_record(layout: Layout, channels) -> ChannelRecord:
 
 def model_record(layout: Layout, airframe: Airframe) -> ModelRecord:
     return ModelRecord(layout.n_dyn, _slots(layout), layout.model == "drag", float(airframe.reference_area),
-                       float(airframe.reference_length), float(airframe.inertia), float(airframe.site_altitude))
+                       float(airframe.reference_length), float(airframe.inertia), float(airframe.site_altitude),
+                       float(airframe.temperature_offset))
 
 
 # --- the compiled model: one sigma point at a time, every point in one call -------------------
@@ -166,11 +175,11 @@ def _dynamic(row, n_dyn):
 
 
 @kernel
-def _loads(p, drag_model, h, v, alpha, omega, elevator, area, length, site):
+def _loads(p, drag_model, h, v, alpha, omega, elevator, area, length, site, dtemp):
     """Return (lift, drag, moment) for the terms ``p`` at altitude h and airspeed v (held at
     MIN_SPEED)."""
     v = max(v, MIN_SPEED)
-    _, _, rho, _ = isa_point(h + site)
+    _, _, rho, _ = air_point(h, site, dtemp)
     qs = 0.5 * rho * v**2 * area
     if drag_model:
         return 0.0, qs * p[2], 0.0
@@ -180,14 +189,14 @@ def _loads(p, drag_model, h, v, alpha, omega, elevator, area, length, site):
 
 
 @kernel
-def _rates(d, p, elevator, mass, drag_model, area, length, inertia, site):
+def _rates(d, p, elevator, mass, drag_model, area, length, inertia, site, dtemp):
     """Return d/dt of the dynamic states ``d`` (a 5-tuple, see _dynamic) for the terms ``p``."""
     v = max(d[1], MIN_SPEED)
     if drag_model:
-        _, drag, _ = _loads(p, drag_model, d[0], d[1], 0.0, 0.0, elevator, area, length, site)
+        _, drag, _ = _loads(p, drag_model, d[0], d[1], 0.0, 0.0, elevator, area, length, site, dtemp)
         dh, dv, dgamma = eom.point_mass_point(d[0], v, d[2], 0.0, drag, mass, site)
         return dh, dv, dgamma, 0.0, 0.0
-    lift, drag, moment = _loads(p, drag_model, d[0], d[1], d[3], d[4], elevator, area, length, site)
+    lift, drag, moment = _loads(p, drag_model, d[0], d[1], d[3], d[4], elevator, area, length, site, dtemp)
     return eom.derivatives_point(d[0], v, d[2], d[3], d[4], -drag, lift, moment, mass, inertia, site)
 
 
@@ -198,12 +207,12 @@ def _step(d, a, k):
 
 
 @kernel
-def _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site):
+def _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site, dtemp):
     """One RK4 step of size ``h`` from ``d`` (the stages of core.rk4)."""
-    k1 = _rates(d, p, elevator, mass, drag_model, area, length, inertia, site)
-    k2 = _rates(_step(d, 0.5 * h, k1), p, elevator, mass, drag_model, area, length, inertia, site)
-    k3 = _rates(_step(d, 0.5 * h, k2), p, elevator, mass, drag_model, area, length, inertia, site)
-    k4 = _rates(_step(d, h, k3), p, elevator, mass, drag_model, area, length, inertia, site)
+    k1 = _rates(d, p, elevator, mass, drag_model, area, length, inertia, site, dtemp)
+    k2 = _rates(_step(d, 0.5 * h, k1), p, elevator, mass, drag_model, area, length, inertia, site, dtemp)
+    k3 = _rates(_step(d, 0.5 * h, k2), p, elevator, mass, drag_model, area, length, inertia, site, dtemp)
+    k4 = _rates(_step(d, h, k3), p, elevator, mass, drag_model, area, length, inertia, site, dtemp)
     c = h / 6.0
     return (d[0] + c * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]), d[1] + c * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
             d[2] + c * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2]), d[3] + c * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3]),
@@ -211,17 +220,17 @@ def _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site):
 
 
 @kernel
-def derivatives_points(X, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
+def derivatives_points(X, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site, dtemp):
     out = np.empty((X.shape[0], n_dyn))
     for i in range(X.shape[0]):
-        r = _rates(_dynamic(X[i], n_dyn), _terms(X[i], slots), elevator, mass, drag_model, area, length, inertia, site)
+        r = _rates(_dynamic(X[i], n_dyn), _terms(X[i], slots), elevator, mass, drag_model, area, length, inertia, site, dtemp)
         for j in range(n_dyn):
             out[i, j] = r[j]
     return out
 
 
 @kernel
-def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site):
+def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, area, length, inertia, site, dtemp):
     """Integrate every row of ``X`` over ``dt`` by RK4 in ``n_sub`` substeps; parameters
     and biases are held. The state is carried in scalars: no arrays in the inner loop."""
     out = X.copy()
@@ -230,7 +239,7 @@ def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, are
         p = _terms(X[i], slots)
         d = _dynamic(X[i], n_dyn)
         for _ in range(n_sub):
-            d = _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site)
+            d = _rk4(d, h, p, elevator, mass, drag_model, area, length, inertia, site, dtemp)
         for j in range(n_dyn):
             out[i, j] = d[j]
     return out
@@ -238,7 +247,7 @@ def propagate_points(X, dt, n_sub, elevator, mass, n_dyn, slots, drag_model, are
 
 @kernel
 def measure_points(X, state_index, bias_index, delay_index, elevator, mass, n_dyn, slots, drag_model, area, length, inertia,
-                   site):
+                   site, dtemp):
     """Return the predicted readings (N, m): a state, or the specific force (ACCEL_X, ACCEL_Y), plus its bias;
     an altitude with a delay state tau reads h - tau dh/dt = h - tau V sin(gamma), what a sensor
     that lags by tau reads to first order."""
@@ -254,7 +263,7 @@ def measure_points(X, state_index, bias_index, delay_index, elevator, mass, n_dy
             alpha = 0.0 if drag_model else row[3]
             omega = 0.0 if drag_model else row[4]
             lift, drag, _ = _loads(_terms(row, slots), drag_model, row[0], row[1], alpha, omega, elevator, area, length,
-                                   site)
+                                   site, dtemp)
             ax, ay = eom.specific_force_point(alpha, lift, drag, 0.0, mass)
         for c in range(m):
             s = state_index[c]

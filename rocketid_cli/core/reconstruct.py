@@ -24,7 +24,7 @@ from bisect import bisect_right
 import numpy as np
 
 from . import eom
-from .atmosphere import isa_point
+from .atmosphere import air_point
 from .rk4 import rk4_step
 
 
@@ -58,13 +58,14 @@ def integrate(t, x0, mode, coeffs, mass, airframe, elevator=None, pitch=None, ma
     (x = [h, V, phi, alpha, omega]). ``mass`` and ``elevator`` are (K,) arrays.
     """
     S, L, inertia, site = airframe.reference_area, airframe.reference_length, airframe.inertia, airframe.site_altitude
+    dtemp = airframe.temperature_offset
     mass_of = Lerp(t, mass)
     de_of = (lambda tt: 0.0) if elevator is None else Lerp(t, elevator)
     pitch_of = None if pitch is None else Lerp(t, pitch)
 
     def f(tt, x):
         h, v = x[0], max(x[1], eom.MIN_SPEED)
-        _, _, rho, sound = isa_point(h + site)
+        _, _, rho, sound = air_point(h, site, dtemp)
         q = 0.5 * rho * v * v
         m = mass_of(tt)
         de = de_of(tt)
@@ -96,14 +97,15 @@ def coast_to_apogee(t0, h0, v0, gamma0, cd_of, mass, airframe, step=0.05, limit=
     """Fly a zero-lift point mass from (h0, v0, gamma0) at ``t0`` until its climb stops, and
     return (time, altitude) of its apogee (the peak of a parabola through the highest of the last five
     steps), or None if it does not stop climbing within ``limit`` s. ``cd_of(t, mach, v)``
-    gives the drag coefficient; ``mass`` is constant (a coast). Already falling: None."""
-    S, site = airframe.reference_area, airframe.site_altitude
-    if not gamma0 > 0.0:
+    gives the drag coefficient; ``mass`` is constant (a coast). Already falling: None. Climbing
+    is sin(gamma) > 0: a path past the vertical (gamma over 90 degrees) still climbs."""
+    S, site, dtemp = airframe.reference_area, airframe.site_altitude, airframe.temperature_offset
+    if not np.sin(gamma0) > 0.0:
         return None
 
     def f(tt, x):
         h, v = x[0], max(x[1], eom.MIN_SPEED)
-        _, _, rho, sound = isa_point(h + site)
+        _, _, rho, sound = air_point(h, site, dtemp)
         return np.array(eom.point_mass(h, v, x[2], 0.0, 0.5 * rho * v * v * S * cd_of(tt, v / sound, v), mass, site))
 
     ts, hs = [t0], [h0]
@@ -114,7 +116,7 @@ def coast_to_apogee(t0, h0, v0, gamma0, cd_of, mass, airframe, step=0.05, limit=
         tt += step
         ts.append(tt)
         hs.append(float(x[0]))
-        if x[2] <= 0.0:
+        if np.sin(x[2]) <= 0.0:
             return peak(np.array(ts[-5:]), np.array(hs[-5:]))
     return None
 

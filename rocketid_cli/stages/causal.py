@@ -35,7 +35,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..core import events, idmodels
-from ..core.atmosphere import G0, isa_point
+from ..core.atmosphere import G0, air_point
 from ..core.rules import (BURNOUT_MARGIN, CHUTE_AFTER_START, CHUTE_BEFORE_APOGEE,
                           CHUTE_LOAD, COMPARE_AFTER, INITIAL_FIT, LUMPED_FIT, MIN_WINDOW, MIN_WINDOW_SAMPLES, MOVED_SIGMAS, NOISE_CEILING,
                           SLOW_SPEED, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
@@ -386,7 +386,7 @@ class Online:
         rec["parameters"] = {p: [_num(x[i]), _num(sd[i])] for p, i in m.extras}
         cl, cd, cm = idmodels.coefficients(layout, s.x[None, :], np.array([self.elevator_last]), self.plan.airframe)
         rec["cl"], rec["cd"], rec["cm"] = _num(cl[0]), _num(cd[0]), _num(cm[0])
-        rec["mach"] = _num(x[1] / isa_point(x[0] + self.plan.airframe.site_altitude)[3])
+        rec["mach"] = _num(x[1] / air_point(x[0], self.plan.airframe.site_altitude, self.plan.airframe.temperature_offset)[3])
         rec["speed"], rec["altitude"] = _num(x[1]), _num(x[0])
         rec["nis"] = _num(s.nis())
         rec["channels"] = s.in_use()

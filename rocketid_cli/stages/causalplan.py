@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..core import idmodels
-from ..core.atmosphere import isa
+from ..core.atmosphere import air
 from ..core.initial import initial_state
 from ..core.rules import (BIAS_LIMIT, BOOST_LAG_FIT, BOOST_LAG_MIN, BOOST_LAGS, BURNOUT_MARGIN, INITIAL_FIT, NOISE_FLOOR)
 from ..core.stats import mad_noise
@@ -96,7 +96,7 @@ def plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list, 
     elevation = (None, None)
     x_dyn, s_dyn = initial_state(drag, t_rev, rev, t_rev.size, noise["altitude"].sigma, boost, elevation)
     site_h = float(x_dyn[0])
-    mach0 = float(x_dyn[1] / isa(site_h + vehicle.site_altitude)[3])
+    mach0 = float(x_dyn[1] / air(site_h, vehicle.site_altitude, vehicle.temperature_offset)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     settings, _smooth, _lag = idplan._filter_settings(tuning)
     # the gate from the first reading: the offline mode holds it off for the first seconds and
@@ -122,7 +122,7 @@ def plan(prefix, vehicle, tuning, options, start, burnout) -> tuple[Plan, list, 
             sel = pad if np.isfinite(e[pad]).sum() >= 10 else np.isfinite(e)
             elevator_record.update(noise_sigma=mad_noise(e[sel], NOISE_FLOOR["elevator"]), noise_source="the pad's readings")
     speed_from = "velocity channel" if has["velocity"] else ("boost reconstruction" if boost else "altitude fit")
-    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    airframe = idmodels.Airframe.of(vehicle)
     one = np.array([start])
     plan = Plan(prefix.path, window, choice, channels, noise, biases, delays, boost, None, tuple(candidates), settings,
                 airframe, one, np.full((1, len(channels)), np.nan), np.zeros(1), np.full(1, vehicle.mass), None,

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import events
-from ..core.atmosphere import isa
+from ..core.atmosphere import air
 from ..core.rules import (AIRBRAKE_HOLD, AIRBRAKE_SETTLE, AIRBRAKE_STEP, BURNOUT_MARGIN, CHUTE_AFTER_START,
                           CHUTE_BEFORE_APOGEE, CHUTE_LOAD, CHUTE_MARGIN, COLLINEAR, CORRELATION_Q, MIN_WINDOW,
                           SLOW_SPEED, TABLE_STEP, TRANSIENT_DROP, TRANSIENT_MARGIN, TRANSIENT_SEARCH)
@@ -219,12 +219,12 @@ def choose_model(flight, window: Window, requested: str, vehicle) -> ModelChoice
             proxy, proxy_name = col("alpha"), "alpha"
         elif has["velocity"]:
             ay, v, h = col("accel_y"), col("velocity"), col("altitude")
-            q = 0.5 * isa(h + vehicle.site_altitude)[2] * v**2
+            q = 0.5 * air(h, vehicle.site_altitude, vehicle.temperature_offset)[2] * v**2
             keep = q > CORRELATION_Q * np.nanmax(q)
             mass = col("mass") if flight.has("mass") else vehicle.mass
             cl = ay * mass / (q * vehicle.reference_area)
             if vehicle.aero_table is not None:
-                mach = float(np.nanmedian(v / isa(h + vehicle.site_altitude)[3]))
+                mach = float(np.nanmedian(v / air(h, vehicle.site_altitude, vehicle.temperature_offset)[3]))
                 slopes = table_priors(vehicle, mach)
                 proxy, proxy_name = (cl - slopes["cl_delta_e"] * de) / slopes["cl_alpha"], "alpha from a_y and the table's lift slopes"
             else:

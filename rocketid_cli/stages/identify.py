@@ -16,7 +16,7 @@ from ..core.rules import APOGEE_OVERRUN, ILL_CONDITIONED, MIN_WINDOW
 from ..errors import RocketidError, UsageError, WorkFailed
 from ..tables import input_record, refuse_overwrite, write_table
 from . import idchoice, idguards, idpasses, idplan, idread, idresult
-from .common import resolve_vehicle
+from .common import check_day_air, resolve_vehicle
 from .idresult import IdentifyResult
 from .idtuning import load_tuning
 
@@ -30,6 +30,7 @@ def identify(telemetry_path, vehicle_path=None, model="auto", start=None, end=No
         raise UsageError(f"--model: expected auto, full, lumped or drag, got {model!r}")
     flight = idread.read(telemetry_path)
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, flight.meta, telemetry_path)
+    check_day_air(vehicle, flight.meta, telemetry_path)
     tuning = load_tuning(tuning_path)
     options = idplan.Options(model, start, end, estimate_bias, smooth)
     settings = {**options._asdict(), "vehicle": None if vehicle_path is None else str(vehicle_path),
@@ -138,6 +139,7 @@ def identify_causal(telemetry_path, vehicle_path=None, model="auto", estimate_bi
         raise UsageError(f"--model: expected auto, full, lumped or drag, got {model!r}")
     flight = idread.read(telemetry_path)
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, flight.meta, telemetry_path)
+    check_day_air(vehicle, flight.meta, telemetry_path)
     tuning = load_tuning(tuning_path)
     settings = {"model": model, "estimate_bias": estimate_bias, "causal": True,
                 "vehicle": None if vehicle_path is None else str(vehicle_path),

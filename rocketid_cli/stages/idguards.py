@@ -65,7 +65,7 @@ def quantum(y) -> float:
 
 def _check_drag(plan, cols):
     t, cd = plan.t, cols["cd"]
-    strong, _ = loaded_rows(cols, plan.airframe.site_altitude)
+    strong, _ = loaded_rows(cols, plan.airframe.site_altitude, plan.airframe.temperature_offset)
     if not strong.any():
         return
     med = float(np.median(cd[strong]))

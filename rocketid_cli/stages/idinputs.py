@@ -32,7 +32,8 @@ def elevator_input(win, reversals, cm_delta_e, vehicle, tuning, smooth, lag):
     # a short deflection is one sample), a deflection cannot be told from a spike: keep them.
     if spikes.any() and reversals <= FAST_ELEVATOR and cm_delta_e is not None and win.has("pitch_rate") \
             and win.has("velocity"):
-        qbar = dynamic_pressure(win.channels["altitude"], win.channels["velocity"], vehicle.site_altitude)
+        qbar = dynamic_pressure(win.channels["altitude"], win.channels["velocity"], vehicle.site_altitude,
+                                vehicle.temperature_offset)
         sensitivity = cm_delta_e * qbar * vehicle.reference_area * vehicle.reference_length / vehicle.inertia
         spikes &= ~inputs.felt(spikes, t, raw, win.channels["pitch_rate"], sensitivity)
     else:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core import events, idmodels, inputs
-from ..core.atmosphere import isa
+from ..core.atmosphere import air
 from ..core.boost import BoostFit, fit_boost, gravity_turn
 from ..core.filter import FilterSettings
 from ..core.initial import initial_state, pad_biases
@@ -180,7 +180,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     elevation = _altitude_only_path(flight, window, vehicle) if not win.has("accel_x") else (None, None)
     x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
                                  noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation)
-    mach0 = float(x_dyn[1] / isa(h0_site + vehicle.site_altitude)[3])
+    mach0 = float(x_dyn[1] / air(h0_site, vehicle.site_altitude, vehicle.temperature_offset)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     win = Flight(win.path, t, readings, win.meta)  # the window as the filter reads it (the altitude moved back)
     settings, smooth_elevator, elevator_lag = _filter_settings(tuning)
@@ -228,7 +228,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
                         "start, more toward apogee")
     else:
         speed_from = "altitude fit"
-    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    airframe = idmodels.Airframe.of(vehicle)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
                 elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given,
                 "velocity" not in tuning.get("process", {}))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import idmodels
-from ..core.atmosphere import isa
+from ..core.atmosphere import air
 from ..core.stats import chi2_quantile
 from ..core.rules import (CONVERGED_BAND, CONVERGED_HOLD, CONVERGED_SIGMA, FINAL_DRIFT, GUARD_Q_FRACTION, HIGH_CORRELATION,
                           LUMPED_FIT, NOISE_CEILING, POORLY_IDENTIFIED, STRETCH_JOIN)
@@ -82,7 +82,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         warnings.append(f"the innovations were inconsistent with their expected size from t = {stretch[0]:.2f} to {stretch[1]:.2f} s "
                         f"(the NIS's {fs.nis_window:g} s running mean above its 99.5 % bound, {stretch[2]:.1f} at most): the "
                         "filter's model or noise does not describe these readings there, and the estimates then are weak")
-    loaded = loaded_drag(columns_, plan.airframe.site_altitude)
+    loaded = loaded_drag(columns_, plan.airframe.site_altitude, plan.airframe.temperature_offset)
     cd0 = summary_["parameters"].get("cd0")
     if loaded is not None and cd0 is not None and layout.model == "drag" \
             and abs(cd0["value"] / loaded["median"] - 1) > FINAL_DRIFT:
@@ -171,19 +171,19 @@ def nis_stretch(t, nis, m, span):
     return best
 
 
-def loaded_rows(columns_, site_altitude):
+def loaded_rows(columns_, site_altitude, dtemp=0.0):
     """Return (the rows of the loaded coast, where the drag coefficient is finite and the
     dynamic pressure at least GUARD_Q_FRACTION of its peak; the dynamic pressure, Pa)."""
     v, h = np.asarray(columns_["velocity"]), np.asarray(columns_["altitude"])
-    q = 0.5 * isa(h + site_altitude)[2] * v**2
+    q = 0.5 * air(h, site_altitude, dtemp)[2] * v**2
     return np.isfinite(columns_["cd"]) & (q >= GUARD_Q_FRACTION * np.nanmax(q)), q
 
 
-def loaded_drag(columns_, site_altitude) -> dict | None:
+def loaded_drag(columns_, site_altitude, dtemp=0.0) -> dict | None:
     """The drag coefficient over the loaded coast (:func:`loaded_rows`): median, 5th and 95th
     percentile, the Mach range, and the dynamic pressure at the window's end as a fraction of
     the peak."""
-    strong, q = loaded_rows(columns_, site_altitude)
+    strong, q = loaded_rows(columns_, site_altitude, dtemp)
     if not strong.any():
         return None
     cd, mach = np.asarray(columns_["cd"]), np.asarray(columns_["mach"])
@@ -237,7 +237,7 @@ def columns(layout, result, t, elevator, mass, airframe, channels):
     cols["cd"] = cd
     if layout.model != "drag":
         cols["cm"] = cm
-    cols["mach"] = x[:, 1] / isa(x[:, 0] + airframe.site_altitude)[3]
+    cols["mach"] = x[:, 1] / air(x[:, 0], airframe.site_altitude, airframe.temperature_offset)[3]
     for j, c in enumerate(channels):
         cols[f"innov_{c}"] = result.innovations[:, j]
         cols[f"innov_{c}_std"] = result.innovation_std[:, j]

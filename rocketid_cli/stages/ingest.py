@@ -21,6 +21,7 @@ from ..errors import InputError, UsageError
 from ..readers import read_log, recognise
 from ..readers.rawlog import RawLog
 from ..tables import input_record, refuse_overwrite, write_table
+from .common import day_air
 
 REQUIRED = ("time", "altitude")  # an altimeter-only log has nothing else
 # Physical ranges (SI): a value outside is reported and treated as missing.
@@ -161,6 +162,18 @@ def _at_rest(a) -> bool:
     return bool(a.size >= 3 and 0.5 * G0 <= np.median(a) <= 1.1 * G0 and np.std(a) < 0.05 * G0)
 
 
+def _rests_before_boost(a) -> bool:
+    """Whether axial specific-force readings (m/s²) start at rest: the readings before the first
+    over 2 g (the boost) are at least three, with a median of 0.5 to 1.1 g and a spread under
+    0.2 g (a high-g accelerometer is coarse at 1 g). A log that starts in a burn reads over 2 g
+    from its first sample, and one that starts in a coast reads drag, below 0.5 g."""
+    a = np.asarray(a, dtype=float)
+    boost = np.flatnonzero(np.abs(a) > 2.0 * G0)
+    before = a[: boost[0] if boost.size else a.size]
+    before = before[np.isfinite(before)]
+    return bool(before.size >= 3 and 0.5 * G0 <= np.median(before) <= 1.1 * G0 and np.std(before) < 0.2 * G0)
+
+
 def _stuck_tail(y, t):
     """Index from which ``y`` repeats its last value exactly to the end (for at least STUCK_TAIL), or None.
 
@@ -241,6 +254,12 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     spec_alt = cmap.columns["altitude"]
     if spec_alt.pressure:
         raw["altitude"], pad_pressure = _pressure_altitude(raw["altitude"], t, raw.get("accel_x"))
+    air = day_air(vehicle)
+    if air["temperature_offset"] != 0.0:
+        for heights in (raw, alt):
+            if "altitude" in heights:
+                heights["altitude"] = atmosphere.geometric_height(heights["altitude"], vehicle.site_altitude,
+                                                                  air["temperature_offset"])
     for name in list(raw):
         if name == "time":
             continue
@@ -258,12 +277,14 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     # A logger switched on in flight climbs 20 m in its first half second: it has no boost to check.
     early = raw["altitude"][t <= t[0] + 0.5]
     starts_in_flight = bool(np.isfinite(early).sum() >= 2 and np.nanmax(early) - np.nanmin(early) > 20.0)
-    if starts_in_flight and "accel_x" in raw and _at_rest(raw["accel_x"][t <= t[0] + 0.5]):
+    axial = [a for a in (raw.get("accel_x"), alt.get("accel_x")) if a is not None]  # the IMU's, or the logger's other one
+    if starts_in_flight and any(_rests_before_boost(a[t <= t[0] + 0.5]) for a in axial):
         # The accelerometer reads gravity alone, steadily: the vehicle is on the pad, and the
         # barometer's jump is a pressure transient (the ignition's blast at the port), not a climb.
         starts_in_flight = False
         warnings.append(f"{log.source}: the altitude moves {np.nanmax(early) - np.nanmin(early):.0f} m in the log's first 0.5 s "
-                        "while the accelerometer reads a vehicle at rest: taken as a barometer transient on the pad")
+                        "while the accelerometer reads a vehicle at rest before its boost: taken as a barometer transient on "
+                        "the pad")
     for name in [n for n in raw if n != "time" and n in NOISY]:
         k = _stuck_tail(raw[name], t)
         if k is not None and liftoff_alt is not None and t[k] > liftoff_alt:
@@ -326,6 +347,7 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         "duplicates_dropped": int((~keep).sum()),
         "gaps": [{"start": a, "end": b, "duration": b - a} for a, b in gaps],
         "pad_pressure": pad_pressure,
+        "atmosphere": air,
         "warnings": warnings,
     }
     if vehicle is not None:

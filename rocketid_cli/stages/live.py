@@ -28,6 +28,7 @@ import numpy as np
 
 from ..errors import UsageError, WorkFailed
 from . import causal
+from .common import day_air
 from .livein import LineParser, header_line
 
 FLUSH_EVERY = 1.0  # s between the Parquet parts
@@ -269,6 +270,12 @@ class Session:
 
     def _take(self, t, values, arrived):
         online = self.online
+        if self.vehicle.site_temperature is not None and "altitude" in online.col:  # the day's air (as ingest reads it)
+            from ..core.atmosphere import geometric_height
+
+            values = np.array(values, dtype=float)
+            a = online.col["altitude"]
+            values[a] = geometric_height(values[a], self.vehicle.site_altitude, self.vehicle.temperature_offset)
         if self.telemetry_path is not None and t > online.last_t:  # (the readings the engine takes)
             if self.tel_writer is None:
                 self.tel_writer = PartsWriter(self.telemetry_path, ["time", *self.parser.channels])
@@ -344,7 +351,7 @@ class Session:
         meta = {"source_format": self.parser.format, "column_map": self.cmap.source if self.cmap else None,
                 "liftoff_time": online.liftoff, "burnout_time": online.burnout, "apogee_time": apogee_time, "apogee": apogee,
                 "rows_written": int(t.size), "gaps": [{"start": a, "end": b, "duration": b - a} for a, b in events.find_gaps(t)],
-                "warnings": list(online.notes), "vehicle": self.vehicle.to_metadata()}
+                "warnings": list(online.notes), "vehicle": self.vehicle.to_metadata(), "atmosphere": day_air(self.vehicle)}
         write_table(self.telemetry_path, {c: v for c, v in columns.items() if c == "time" or np.isfinite(v).any()},
                     "telemetry", "live", {"source": self.source}, [], meta)
         self.tel_writer.discard()

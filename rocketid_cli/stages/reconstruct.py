@@ -20,7 +20,7 @@ from ..core.eom import MIN_SPEED
 from ..core.reconstruct import Lerp, coast_to_apogee, integrate, peak
 from ..errors import InputError, UsageError
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
-from .common import fill_gaps, present, resolve_vehicle
+from .common import check_day_air, fill_gaps, present, resolve_vehicle
 from .idresult import loaded_rows
 
 QUANTITIES = ("altitude", "velocity", "pitch", "alpha")
@@ -46,7 +46,7 @@ def _table_coeffs(vehicle):
 CURVE_BIN = 0.02  # Mach: the width of the bins the identified drag curve takes its medians in
 
 
-def identified_drag_curve(ident, site_altitude):
+def identified_drag_curve(ident, site_altitude, dtemp=0.0):
     """Return (Mach, cd) nodes of the drag model's identified drag curve: the identification's
     ``cd`` over the loaded coast (:func:`.idresult.loaded_rows`), its median in Mach bins of
     :data:`CURVE_BIN` (at least three rows each) at the median Mach of the bin's rows, in
@@ -54,7 +54,8 @@ def identified_drag_curve(ident, site_altitude):
     constant. The drag model's cd0 follows the Mach number through the coast, so its final
     value is the drag at the window's end, where the dynamic pressure is least; the curve is
     the result (the warning on the final value says so too)."""
-    strong, _ = loaded_rows({c: ident[c].to_numpy(dtype=float) for c in ("velocity", "altitude", "cd")}, site_altitude)
+    strong, _ = loaded_rows({c: ident[c].to_numpy(dtype=float) for c in ("velocity", "altitude", "cd")}, site_altitude,
+                           dtemp)
     if not strong.any():
         return None
     mach, cd = ident["mach"].to_numpy(dtype=float)[strong], ident["cd"].to_numpy(dtype=float)[strong]
@@ -187,7 +188,7 @@ def _apogee_check(tmeta, tel_t, tel_altitude, tw, series, ends, sources, mass, a
         log = {"altitude": alt, "time": at, "from": "the telemetry's highest altitude (a running median)"}
     out = {"log": log}
     for source, coeffs in sources.items():
-        if not ends[source][2] > 0.0:  # falling at the window's end: its apogee is the window's highest point
+        if not np.sin(ends[source][2]) > 0.0:  # falling at the window's end: its apogee is the window's highest point
             (at, alt), flown = peak(tw, series[source]["altitude"]), 0.0
         else:
             cd_of = lambda tt, mach, v, c=coeffs: c(tt, mach, 0.0, 0.0, 0.0, v)[1]  # noqa: E731
@@ -213,6 +214,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     check_made_from(id_path, imeta, [telemetry_path])
     meta_for_vehicle = tmeta if tmeta.get("vehicle") else imeta
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, meta_for_vehicle, telemetry_path)
+    check_day_air(vehicle, tmeta, telemetry_path)
     warnings: list = []
     model = imeta["model"]
     t_id = ident["time"].to_numpy(dtype=float)
@@ -225,7 +227,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
                          "expected the telemetry the identification was made from", file=telemetry_path)
     # The drag model's result is its drag curve in Mach (unless --params running asks for the
     # history in time): it needs no convergence, so it is flown from the window's start.
-    curve = identified_drag_curve(ident, vehicle.site_altitude) if model == "drag" and params == "final" else None
+    curve = identified_drag_curve(ident, vehicle.site_altitude, vehicle.temperature_offset) if model == "drag" and params == "final" else None
     if switch is None:
         if curve is not None:
             switch, switch_source = w0, ("the window's start: the drag model's result is its drag curve against Mach over "
@@ -244,7 +246,7 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     mass = col("mass") if present(tel, "mass") else np.full(tw.size, vehicle.mass)
     mass = np.where(np.isfinite(mass), mass, vehicle.mass)
     elevator = fill_gaps(tw, col("elevator")) if present(tel, "elevator") else None
-    airframe = idmodels.Airframe(vehicle.reference_area, vehicle.reference_length, vehicle.inertia, vehicle.site_altitude)
+    airframe = idmodels.Airframe.of(vehicle)
 
     # The attitude: the pitch channel, else the gyro integrated from the filter's pitch at the start.
     pitch, pitch_source = None, "none (zero-lift point mass)"

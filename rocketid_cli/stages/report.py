@@ -30,6 +30,15 @@ class Summary:
     series: dict  # arrays for the figures
 
 
+def _air_line(tmeta) -> str:
+    """The report's air row: the day's air the altitude was read in and the density taken from."""
+    air = tmeta.get("atmosphere") or {}
+    if air.get("site_temperature") is None:
+        return ("the standard atmosphere (the vehicle file gives no site_temperature; on a day 10 K off standard the "
+                "density is 3.5 % off, and a barometer's height gain as much)")
+    return f"{air['site_temperature']:g} K at the site ({air['temperature_offset']:+.1f} K on the standard atmosphere); {air['altitude']}"
+
+
 def _velocity_noise_line(imeta) -> str | None:
     """One line on the velocity's process noise and how it was chosen (None for files written
     before identify recorded it)."""
@@ -101,7 +110,7 @@ def summarise(telemetry_path, id_path, recon_path) -> Summary:
             "rate_hz": float(1.0 / np.median(np.diff(t))), "gaps": len(tmeta.get("gaps", [])),
             "liftoff_time": tmeta.get("liftoff_time"), "burnout_time": tmeta.get("burnout_time"),
             "apogee_time": tmeta.get("apogee_time"), "truth": truth, "elevator": _elevator_line(imeta),
-            "velocity_noise": _velocity_noise_line(imeta),
+            "velocity_noise": _velocity_noise_line(imeta), "air": _air_line(tmeta),
         },
         "model": imeta["model"], "model_reason": imeta["model_reason"],
         "mode": ("causal (as rocketid live runs): each step's estimate from the readings up to it; what it decides "

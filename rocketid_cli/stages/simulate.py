@@ -78,6 +78,7 @@ def flight_setup(vehicle: Vehicle, excitation: bool | None = None) -> flight.Fli
         reference_area=vehicle.reference_area,
         reference_length=vehicle.reference_length,
         site_altitude=vehicle.site_altitude,
+        temperature_offset=vehicle.temperature_offset,
         motor=flight.Motor(np.array(vehicle.motor.thrust_time), np.array(vehicle.motor.thrust), vehicle.motor.propellant_mass),
         elevation=vehicle.launch.elevation_deg * deg,
         rail_length=vehicle.launch.rail_length,
@@ -176,6 +177,8 @@ def simulate(vehicle: Vehicle, seed: int = 0, rate_hz: float | None = None, trut
             "channels": {name: {**vehicle.sensors.errors[name].__dict__, "bias_realised": realised[name]} for name in realised},
         },
         "simulation": {"rk4_step": dt, "landed": traj.landed, **summary},
+        "atmosphere": {"site_temperature": vehicle.site_temperature, "temperature_offset": vehicle.temperature_offset,
+                       "altitude": "the simulated altimeter's geometric height above the pad"},
         "warnings": warnings,
     }
     return SimulationResult(columns=columns, metadata=metadata, summary=summary, warnings=warnings)

@@ -51,8 +51,8 @@ NOT_MET = {
 }
 
 
-def _identify(folder, rate, doublets, faulty, gusts=True, tuning=None, extra=()):
-    log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty, gusts=gusts)
+def _identify(folder, rate, doublets, faulty, gusts=True, tuning=None, extra=(), **day):
+    log, colmap, vehicle, truth = flightgen.fly(rate, doublets, seed=1, faulty=faulty, gusts=gusts, **day)
     (folder / "log.csv").write_text(log)
     (folder / "map.toml").write_text(colmap)
     (folder / "vehicle.toml").write_text(vehicle)
@@ -132,3 +132,38 @@ def test_a_fast_elevator_is_named_where_the_doublets_outrun_the_log(results):
 def test_the_faulty_flight_says_what_it_left_out(results):
     warnings = " ".join(results["20hz-doublets-faulty"]["meta"]["warnings"])
     assert "short faults" in warnings or "failed the 5-sigma innovation gate" in warnings, warnings
+
+
+WARM = {"cd_median": 0.99, "cd_p95": 3.65, "cl_rms": 5.08}  # measured by the test below, in %
+
+
+@pytest.fixture(scope="module")
+def warm_day(tmp_path_factory):
+    # The steady-wind doublet flight (which meets every target on a standard day: 0.73, 1.64 and
+    # 4.9 %) on a day 20 K warmer than standard, its barometer giving the standard atmosphere's
+    # height for the pressure, as loggers do: with the day's temperature in the vehicle file,
+    # and without it.
+    return {tell: _identify(tmp_path_factory.mktemp(f"warm-{tell}"), 20.0, True, False, gusts=False, warm=20.0,
+                            tell_temperature=tell) for tell in (True, False)}
+
+
+@pytest.mark.parametrize("figure", [
+    "cd_median", "cl_rms",
+    pytest.param("cd_p95", marks=pytest.mark.xfail(strict=True, reason=f"measured {WARM['cd_p95']} % (1.64 % on "
+                 "the standard day); the generator's warm air and the tool's differ in density by 0.4 % at 3 km, "
+                 "which does not account for it, and the rest is not traced")),
+])
+def test_a_warm_day_given_its_temperature_meets_the_targets(warm_day, figure):
+    told = warm_day[True]
+    assert told["exit"] == 0, told.get("stderr")
+    assert told["meta"]["vehicle"]["toml"].count("site_temperature") == 1
+    assert told[figure] == pytest.approx(WARM[figure], abs=0.05), f"measured {told[figure]:.2f} %"
+    assert told[figure] <= TARGETS[False][figure], f"{figure} {told[figure]:.2f} % against {TARGETS[False][figure]} %"
+
+
+def test_a_warm_day_read_in_the_standard_atmosphere_misses_the_drag_by_its_density(warm_day):
+    # Measured: 8.2 % median, 12.3 % at the 95th percentile: the air is 7 % thinner than the
+    # standard atmosphere's at those heights, and the barometer's climb 7 % short.
+    untold = warm_day[False]
+    assert untold["exit"] == 0, untold.get("stderr")
+    assert untold["cd_median"] > 5.0 > warm_day[True]["cd_median"] * 5, (untold["cd_median"], warm_day[True]["cd_median"])

@@ -57,7 +57,7 @@ def test_simulate_prints_a_summary_and_no_bar_off_a_terminal(tmp_path):
          "rocketid: v.toml: key 'mass': expected a positive number, got -1\n"),
         ({"v.toml": "mass = 1\nreference_area = 1\nreference_length = 1\ninertia = 1\nwings = 2\n"}, ["--vehicle", "v.toml"],
          "rocketid: v.toml: unknown key 'wings'; expected one of: name, mass, reference_area, reference_length, inertia, "
-         "site_altitude, aero_table, motor, launch, controller, servo, excitation, sensors, truth\n"),
+         "site_altitude, site_temperature, aero_table, motor, launch, controller, servo, excitation, sensors, truth\n"),
         ({"v.toml": "mass = 1\nreference_area = 1\nreference_length = 1\ninertia = 1\naero_table = 'a.csv'\n",
           "a.csv": "mach,cd\n0,0.4\n0.5,x\n"}, ["--vehicle", "v.toml"],
          "rocketid: a.csv: row 3, column 'cd': expected a number, got 'x'\n"),

@@ -627,3 +627,26 @@ def test_a_parachute_the_log_does_not_resolve_ends_the_window_at_the_apogee(flig
     assert said and "filter diverged at t = " in said[0] and "no output written" not in said[0], r.warnings
     given, _ = stage.identify(src, end=apogee)
     assert r.metadata["parameters"]["cd0"]["value"] == given.metadata["parameters"]["cd0"]["value"]
+
+
+def test_a_warm_day_is_flown_and_identified_in_its_own_air_and_refused_in_another(tmp_path):
+    # simulate flies the day's air (25 K warmer than standard) and records it; identify reads it
+    # back with the recorded vehicle. The same telemetry with a vehicle of the standard day would
+    # take one day's heights with another's density: refused, naming both.
+    text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
+    warm_text = text.replace("site_altitude = 0.0", "site_altitude = 0.0\nsite_temperature = 313.15")
+    assert "site_temperature" in warm_text
+    path = tmp_path / "warm.parquet"
+    sim.run(path, vehicle_from_text(warm_text), [], seed=7, rate_hz=20.0)
+    _, tmeta = read_table(path, "telemetry")
+    assert tmeta["atmosphere"]["temperature_offset"] == pytest.approx(25.0)
+    r, _ = stage.identify(path)
+    truth = pd.read_parquet(path)
+    ti = np.searchsorted(truth["time"].to_numpy(), r.columns["time"] - 1e-9)
+    sel = r.columns["time"] > r.metadata["window"]["start"] + 8
+    err = np.abs(r.columns["cd"][sel] / truth["true_cd"].to_numpy()[ti][sel] - 1)
+    assert np.median(err) < 0.02, f"expected the drag within 2 % (median) in the day's air, got {100 * np.median(err):.1f} %"
+    (tmp_path / "standard.toml").write_text(text.replace('aero_table = "default_aero.csv"', ""))
+    with pytest.raises(InputError, match=r"its altitude was read in air \+25.0 K from the standard atmosphere, and the "
+                                         r"vehicle .*standard.toml has no site_temperature \(\+0.0 K\); expected the same"):
+        stage.identify(path, vehicle_path=tmp_path / "standard.toml")

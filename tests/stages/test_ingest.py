@@ -234,3 +234,40 @@ def test_a_barometer_jump_on_the_pad_does_not_make_a_log_start_in_flight(tmp_pat
     r = ingest(*_three_columns(tmp_path, t, h, a))
     assert r.metadata["liftoff_time"] == pytest.approx(2.0, abs=0.05)
     assert any("taken as a barometer transient on the pad" in w for w in r.warnings), r.warnings
+
+
+def test_a_warm_days_barometer_height_is_read_as_geometric_height(tmp_path):
+    # A logger's altitude is the standard atmosphere's height for the pressure; with the day's
+    # temperature in the vehicle file ingest turns it into the height above the pad, and says so.
+    from ..conftest import vehicle_from_text
+
+    t = np.arange(0, 30, 0.02)
+    h = np.where(t > 2, 40.0 * np.clip(t - 2, 0, None) ** 1.5, 0.0)
+    a = np.where((t >= 2) & (t < 5), 6.0, np.where(t < 2, 1.0, -0.5)) + 0.002 * np.sin(37 * t)
+    base = 'name = "v"\nmass = 10.0\nreference_area = 0.01\nreference_length = 1.0\ninertia = 1.0\nsite_altitude = 1400.0\n'
+    standard = ingest(*_three_columns(tmp_path, t, h, a), vehicle=vehicle_from_text(base))
+    warm = ingest(*_three_columns(tmp_path, t, h, a), vehicle=vehicle_from_text(base + "site_temperature = 300.0\n"))
+    assert np.allclose(standard.columns["altitude"], h, rtol=0, atol=1e-5)  # as logged (5 decimals)
+    dtemp = 300.0 - float(atmosphere.isa(1400.0)[0])
+    assert np.array_equal(warm.columns["altitude"], atmosphere.geometric_height(standard.columns["altitude"], 1400.0, dtemp))
+    ratio = warm.metadata["apogee"] / standard.metadata["apogee"]
+    assert 1.075 < ratio < 1.085  # about (T + dT) / T over the 5 km climb: 21 K on 262 K at its middle
+    assert warm.metadata["atmosphere"]["temperature_offset"] == pytest.approx(dtemp)
+    assert standard.metadata["atmosphere"] == {"site_temperature": None, "temperature_offset": 0.0,
+                                               "altitude": "the barometer's standard-atmosphere height, taken as the height "
+                                                           "(no site_temperature)"}
+
+
+def test_a_noisy_accelerometer_at_rest_before_the_boost_keeps_the_log_on_the_pad(tmp_path):
+    # A TeleMega's: the log begins 0.2 s before the boost, its high-g accelerometer reads 1 g
+    # at rest with 0.14 g of noise, and the ignition's blast dips the barometer 21 m. The first
+    # 0.5 s hold the boost, so only the readings before it can say the vehicle was at rest.
+    rng = np.random.default_rng(3)
+    t = np.arange(0, 30, 0.01)
+    boost = t >= 0.2
+    h = np.where(boost, 30.0 * (t - 0.2) ** 2, 0.0) + rng.normal(0, 0.5, t.size)
+    h[(t > 0.2) & (t < 0.24)] = -21.0
+    a = np.where(boost & (t < 3.2), 9.0, np.where(boost, -0.5, 1.0)) + rng.normal(0, 0.14, t.size)
+    r = ingest(*_three_columns(tmp_path, t, np.minimum(h, 5000.0), a))
+    assert r.metadata["liftoff_time"] is not None and r.metadata["liftoff_time"] < 0.4, r.warnings
+    assert any("at rest before its boost: taken as a barometer transient on the pad" in w for w in r.warnings), r.warnings

@@ -88,6 +88,14 @@ def test_a_coast_flown_on_to_its_apogee_in_vacuum():
     _, h_drag = coast_to_apogee(3.0, 100.0, 150.0, np.radians(60.0), lambda *a: 0.5, 10.0, airframe)
     assert h_drag < h_apo - 10.0
     assert coast_to_apogee(3.0, 100.0, 150.0, -0.1, lambda *a: 0.0, 10.0, airframe) is None
+    # A path past the vertical (a filter's flight path over 90 degrees at a slow window's end)
+    # still climbs: the same apogee at 120 degrees as at 60, and none at 200 (falling).
+    t_back, h_back = coast_to_apogee(3.0, 100.0, 150.0, np.radians(120.0), lambda *a: 0.0, 10.0, airframe)
+    assert (t_back, h_back) == pytest.approx((t_apo, h_apo), rel=1e-6)
+    assert coast_to_apogee(3.0, 100.0, 150.0, np.radians(200.0), lambda *a: 0.0, 10.0, airframe) is None
+    # The day's air: 20 K warmer is thinner, so the same drag coefficient climbs higher.
+    warm = idmodels.Airframe(0.01, 1.0, 1.0, 0.0, 20.0)
+    assert coast_to_apogee(3.0, 100.0, 150.0, np.radians(60.0), lambda *a: 0.5, 10.0, warm)[1] > h_drag + 1.0
 
 
 def test_the_drag_model_flies_its_drag_curve_from_the_window_start(tmp_path):

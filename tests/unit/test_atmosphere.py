@@ -61,3 +61,52 @@ def test_gravity_falls_with_altitude():
     assert float(earth.gravity(0.0)) == pytest.approx(9.80665)
     # inverse square: at 10 km, (6371/6381)² = 0.99687
     assert float(earth.gravity(10000.0)) / 9.80665 == pytest.approx((6371.0 / 6381.0) ** 2, rel=1e-12)
+
+
+# --- the day's air: the standard atmosphere offset by a temperature ---------------------------
+
+def _gain_by_quadrature(h_std, site, dtemp):
+    """The geometric height gained up to the standard height ``site + h_std``: the integral of
+    (T + dT) / T over the standard heights, T the ISA temperature (scipy's quadrature)."""
+    from scipy.integrate import quad
+
+    def ratio(x):
+        t = float(atmosphere.isa(x)[0])
+        return (t + dtemp) / t
+
+    return quad(ratio, site, site + h_std, limit=200)[0]
+
+
+@pytest.mark.parametrize("site,dtemp", [(0.0, 15.0), (1401.0, 28.0), (130.0, -12.0), (3000.0, 5.0)])
+def test_a_warm_days_geometric_height_is_the_standard_height_stretched_by_the_temperature(site, dtemp):
+    # The closed form takes the ISA temperature on the geometric height; against the
+    # quadrature on the geopotential one it is within 2 cm over a 3 km climb, 0.3 m over 12 km.
+    for h_std, tol in ((100.0, 1e-3), (3000.0, 0.02), (12000.0, 0.3)):
+        z = float(atmosphere.geometric_height(h_std, site, dtemp))
+        assert z == pytest.approx(_gain_by_quadrature(h_std, site, dtemp), abs=tol), (site, dtemp, h_std)
+        assert (z > h_std) == (dtemp > 0)  # a warm day climbs more than its barometer's standard height says
+        back = float(atmosphere.standard_height_point(z, site, dtemp)) - site
+        assert back == pytest.approx(h_std, abs=1e-6)
+
+
+def test_the_standard_day_is_the_standard_atmosphere_bit_for_bit():
+    h = np.array([-50.0, 0.0, 700.0, 3500.0, 15000.0])
+    for got, want in zip(atmosphere.air(h, 1350.0, 0.0), atmosphere.isa(h + 1350.0)):
+        assert np.array_equal(got, want)
+    assert np.array_equal(atmosphere.geometric_height(h, 1350.0, 0.0), h)
+    assert atmosphere.temperature_offset(1350.0, None) == 0.0
+
+
+def test_a_warm_days_air_is_thinner_and_faster_at_the_same_height():
+    site, dtemp = 1401.0, 28.0
+    assert atmosphere.temperature_offset(site, 279.04550659 + dtemp) == pytest.approx(dtemp, abs=1e-6)
+    t0, p0, rho0, a0 = (float(x) for x in atmosphere.air(0.0, site, dtemp))
+    ts, ps, rhos, as_ = (float(x) for x in atmosphere.isa(site))
+    assert p0 == pytest.approx(ps, rel=1e-12)  # anchored at the site's standard pressure
+    assert t0 == pytest.approx(ts + dtemp) and rho0 == pytest.approx(rhos * ts / (ts + dtemp))
+    assert a0 == pytest.approx(as_ * np.sqrt((ts + dtemp) / ts))
+    # 2 km up, the pressure is the standard atmosphere's at the standard height of that level.
+    h_std = float(atmosphere.standard_height_point(2000.0, site, dtemp))
+    t, p, rho, _ = (float(x) for x in atmosphere.air(2000.0, site, dtemp))
+    assert h_std < site + 2000.0 and p == pytest.approx(float(atmosphere.pressure(h_std)), rel=1e-12)
+    assert rho == pytest.approx(p / (atmosphere.R_AIR * t))

@@ -33,6 +33,19 @@ def test_contract_keys_make_a_frozen_vehicle(tmp_path):
         v.mass = 3.0
 
 
+def test_the_days_air_temperature_is_optional_and_in_kelvin(tmp_path):
+    assert load_vehicle(_write(tmp_path, MINIMAL)).site_temperature is None
+    assert load_vehicle(_write(tmp_path, MINIMAL)).temperature_offset == 0.0
+    v = load_vehicle(_write(tmp_path, MINIMAL + "site_altitude = 1401.0\nsite_temperature = 303.15\n"))
+    assert v.site_temperature == 303.15
+    assert v.temperature_offset == pytest.approx(303.15 - 279.0455, abs=1e-3)  # the ISA's 279.05 K at 1401 m
+    assert vehicle_from_metadata(v.to_metadata(), "t").site_temperature == 303.15
+    with pytest.raises(VehicleError, match=r"key 'site_temperature': expected kelvin, from 220 to 330 \(30 degC is 303.15 K\)"):
+        load_vehicle(_write(tmp_path, MINIMAL + "site_temperature = 30\n"))
+    with pytest.raises(VehicleError, match="key 'site_temperature': expected a number from 220.0 to 330.0, got 400"):
+        load_vehicle(_write(tmp_path, MINIMAL + "site_temperature = 400\n"))
+
+
 @pytest.mark.parametrize(
     "edit,message",
     [

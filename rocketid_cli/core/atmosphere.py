@@ -156,12 +156,12 @@ def _gain(h_std, site, dtemp):
 def standard_height_point(h, site, dtemp):
     """Return the standard-atmosphere height (m above sea level) whose pressure is found
     ``h`` metres (geometric) above ``site`` on a day warmer than standard by ``dtemp`` K:
-    Newton's method on :func:`_gain`, three steps (below 1e-9 m on any small rocket's climb)."""
+    Newton's method on :func:`_gain`, two steps (below 1e-9 m up to 10 km above the site)."""
     if dtemp == 0.0:
         return h + site
     t_site = _T0 + _L0 * site
     x = site + h * t_site / (t_site + dtemp)
-    for _ in range(3):
+    for _ in range(2):
         z, slope = _gain(x, site, dtemp)
         x -= (z - h) / slope
     return x

@@ -363,3 +363,31 @@ def test_live_telemetry_and_identification_chain_to_reconstruct_and_report(tmp_p
         done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
         assert done.returncode == 0, done.stderr
     assert "| identification | causal" in (tmp_path / "report.md").read_text()
+
+
+def test_live_reads_a_warm_days_barometer_as_ingest_does(tmp_path):
+    # With site_temperature in the vehicle file, live turns the stream's standard-atmosphere
+    # heights into geometric ones as ingest does: the same estimates as ingest then
+    # identify --causal.
+    import shutil
+
+    sample = Path(__file__).resolve().parents[2] / "sample_logs" / "excited-50hz"
+    for f in sample.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    text = (tmp_path / "vehicle.toml").read_text()
+    warm = tmp_path / "warm.toml"
+    warm.write_text(text.replace("site_altitude = 0.0", "site_altitude = 0.0\nsite_temperature = 303.15", 1))
+    assert "site_temperature" in warm.read_text()
+    tel, ident, live_id = tmp_path / "tel.parquet", tmp_path / "id.parquet", tmp_path / "live.parquet"
+    for args in (["ingest", tmp_path / "flight.csv", "--map", tmp_path / "map.toml", "--vehicle", warm, "-o", tel],
+                 ["identify", tel, "--causal", "-o", ident]):
+        done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    with open(tmp_path / "flight.csv") as stream:
+        done = subprocess.run([*CMD, "live", "--map", str(tmp_path / "map.toml"), "--vehicle", str(warm), "-o", str(live_id),
+                               "--quiet"], stdin=stream, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    a, b = (json.loads(pq.read_schema(f).metadata[b"rocketid"])["parameters"] for f in (live_id, ident))
+    for p in b:
+        assert a[p]["value"] == pytest.approx(b[p]["value"], rel=1e-9), p
+    assert json.loads(pq.read_schema(tel).metadata[b"rocketid"])["atmosphere"]["temperature_offset"] == pytest.approx(15.0)

@@ -181,7 +181,7 @@ def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name, requ
 
 
 APOGEES = {  # name: the identified drag curve's apogee against the log's, measured (%), flown from the smoothed start
-    "telemega": +4.4, "telemetrum": +2.8, "jackpot": +25.4, "ndrt": -0.8, "camoes": +1.8, "genesis": -3.9,
+    "telemega": +4.4, "telemetrum": +2.8, "jackpot": +25.3, "ndrt": -0.8, "camoes": +1.8, "genesis": -3.9,
     "halcyon": +3.4, "lince": +7.9,
 }
 

@@ -159,6 +159,7 @@ FINAL_DRIFT = 0.3  # a drag model's final cd0 this far off its loaded median is 
 # sign, or a model that does not fit: MEMS accelerometers hold 0.5 m/s², gyros 3 deg/s.
 BIAS_LIMIT = {"accel_x": 0.5, "accel_y": 0.5, "pitch_rate": 0.05}
 CLIMB_CHECK = (0.5, 50.0)  # the filter's climb may differ from the barometer's by this fraction of it plus m/s
+PAST_VERTICAL = 92.0  # deg: the drag model's flight path beyond this has been turned by the readings, not by physics
 CONVERGED_SIGMA = 0.05  # relative sigma under which a parameter counts as identified
 CONVERGED_BAND = 0.05  # and its estimate moves by less than this fraction
 CONVERGED_HOLD = 2.0  # over this many seconds

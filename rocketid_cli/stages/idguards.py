@@ -7,14 +7,19 @@ with the reason, instead of written.
   by a bad channel or a misdetected liftoff);
 - a sensor bias beyond what a sensor of its class shows (BIAS_LIMIT, or two steps of a coarse
   channel's resolution): the channel's offset, unit or sign is wrong, or the model does not
-  fit and the bias took up the difference.
+  fit and the bias took up the difference;
+- the drag model's flight path past the vertical (PAST_VERTICAL) with loaded rows after it
+  (the dynamic pressure over GUARD_Q_FRACTION of the peak): with no lift, gravity only turns
+  a climbing path down (dγ/dt = -g cos γ / V), so a path that passes 90 degrees was turned by
+  the readings, where the barometer's climb asks more speed than the accelerometer (or the
+  start) gives. Where only the unloaded rows near the apogee follow, it is a warning.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..core.rules import BIAS_LIMIT, CD_MAX, CLIMB_CHECK, GUARD_BAD_FRACTION, GUARD_Q_FRACTION, INITIAL_FIT
+from ..core.rules import BIAS_LIMIT, CD_MAX, CLIMB_CHECK, GUARD_BAD_FRACTION, GUARD_Q_FRACTION, INITIAL_FIT, PAST_VERTICAL
 from ..errors import WorkFailed
 from .idresult import loaded_rows
 
@@ -34,6 +39,8 @@ def check(plan, result, quanta=None) -> None:
                          "the window does not carry the drag (too slow, or the channels disagree there); end it earlier "
                          "with --end; no output written", file=plan.source)
     _check_climb(plan, cols)
+    if meta["model"] == "drag":
+        _check_vertical(plan, result)
     for ch, b in meta["biases"].items():
         limit = BIAS_LIMIT.get(ch)
         if limit is not None and ch in plan.channels:
@@ -83,6 +90,52 @@ def _check_drag(plan, cols):
         raise WorkFailed(f"the drag coefficient came out {cd[k]:.3g} at t = {t[k]:.2f} s ({100 * share:.0f} % of the "
                          f"rows where the dynamic pressure is over {100 * GUARD_Q_FRACTION:.0f} % of its peak are out of range; "
                          f"median {med:.3g}), {what}: {check}; no output written", file=plan.source)
+
+
+def past_vertical(plan, cols):
+    """Where the drag model's flight path first passes PAST_VERTICAL: (index, whether any row
+    from there on is loaded, its dynamic pressure over GUARD_Q_FRACTION of the peak: the
+    coast's loaded part, or a descent the window runs on into), or None."""
+    gamma = np.degrees(cols["flight_path"])
+    past = np.flatnonzero(np.isfinite(gamma) & (gamma > PAST_VERTICAL))
+    if not past.size:
+        return None
+    strong, _ = loaded_rows(cols, plan.airframe.site_altitude, plan.airframe.temperature_offset)
+    k = int(past[0])
+    return k, bool(strong[k:].any())
+
+
+def vertical_text(plan, cols, k) -> str:
+    """What passing the vertical at row ``k`` means, and what to check."""
+    gamma = np.degrees(cols["flight_path"])
+    if "accel_x" in plan.channels:
+        air = plan.airframe.temperature_offset
+        check = ("check accel_x's scale and offset in the column map, and the barometer's height: a logger's "
+                 "standard-atmosphere height is short of the climb on a warm day (the vehicle's site_temperature"
+                 + (f": {air:+.1f} K on the standard atmosphere here" if air else ": not given") + ")")
+    else:
+        check = "check the vehicle's [launch] elevation_deg, from which the start's flight path comes"
+    return (f"the flight path passed the vertical at t = {plan.t[k]:.2f} s ({gamma[k]:.0f} deg, {np.nanmax(gamma):.0f} at "
+            f"most): without lift, gravity only turns a climb down, so the readings turned it, where the barometer's climb "
+            f"asks more speed than the filter's start and accelerometer give; {check}")
+
+
+def _check_vertical(plan, result):
+    """Refuse a drag model whose path passes the vertical with loaded rows from there on (where
+    the window runs past the apogee, identify then ends it there); where only the last,
+    unloaded rows near the apogee follow, warn: the loaded coast's drag stands, the states
+    from there on do not."""
+    cols = result.columns
+    found = past_vertical(plan, cols)
+    if found is None:
+        return
+    k, loaded = found
+    if loaded:
+        raise WorkFailed(vertical_text(plan, cols, k) + f", or end the window before {plan.t[k]:.2f} s with --end; no "
+                         "output written", file=plan.source)
+    result.warnings.append(vertical_text(plan, cols, k) + "; it happened after the loaded coast (the dynamic pressure "
+                           f"under {100 * GUARD_Q_FRACTION:.0f} % of its peak from there on), whose drag stands, but the "
+                           f"states from {plan.t[k]:.2f} s on are not a coast's")
 
 
 def _check_climb(plan, cols):

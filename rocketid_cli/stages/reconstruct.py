@@ -18,6 +18,7 @@ from ..core import aero, idmodels
 from ..core.events import detect_apogee
 from ..core.eom import MIN_SPEED
 from ..core.reconstruct import Lerp, coast_to_apogee, integrate, peak
+from ..core.rules import PAST_VERTICAL
 from ..errors import InputError, UsageError
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
 from .common import check_day_air, fill_gaps, present, resolve_vehicle
@@ -264,8 +265,13 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     # the state the whole window supports), else the filter's first estimate, which is its
     # prior (the boost fit's state) before any reading of the window corrected it.
     smoothed = all(f"smoothed_{c}" in ident for c in ("altitude", "velocity", "flight_path"))
-    start = lambda c: float(ident[f"smoothed_{c}" if smoothed and f"smoothed_{c}" in ident else c].iloc[0])  # noqa: E731
     start_from = "the smoothed estimate at the window's start" if smoothed else "the filter's first estimate (its prior)"
+    if smoothed and np.degrees(float(ident["smoothed_flight_path"].iloc[0])) > PAST_VERTICAL:
+        # a path past the vertical is the readings' doing, not a coast's (idguards): not a start
+        smoothed = False
+        start_from = (f"the filter's first estimate (its prior): the smoothed one's flight path, "
+                      f"{np.degrees(float(ident['smoothed_flight_path'].iloc[0])):.0f} deg, is past the vertical")
+    start = lambda c: float(ident[f"smoothed_{c}" if smoothed and f"smoothed_{c}" in ident else c].iloc[0])  # noqa: E731
     if mode == "full":
         x0 = [start(c) for c in ("altitude", "velocity", "pitch", "alpha", "pitch_rate")]
         poorly = [p for p in ("cm_alpha", "cm_delta_e", "cm_q") if p in imeta["parameters"] and imeta["parameters"][p]["rel_std_pct"] > 20]

@@ -16,6 +16,7 @@ measured figure and what the data say (docs/accuracy.md, "Real flights").
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import tomllib
@@ -375,3 +376,30 @@ def test_the_telemega_at_10_hz_ends_at_the_apogee_and_follows_the_teams_curve(tm
     _, meta = read_table(out / "identification.parquet", "identification")
     assert "end at the barometric apogee" in meta["window"]["reason"], meta["window"]
     assert any("ends at the barometric apogee" in w for w in meta["warnings"]), meta["warnings"]
+
+
+def test_a_warm_day_given_to_halcyon_turns_the_path_past_the_vertical_and_says_so(tmp_path):
+    # With 300 K at the pad (the README's ERA5 range is 296-303 K), the barometer's climb grows by
+    # 4.5 % and the accelerometer's speed does not: the drag model's flight path is turned past
+    # the vertical by the readings (92 deg at 25.40 s, 213 at most), which no coast without lift
+    # does. It happens after the loaded coast, so the drag stands with a warning that names the
+    # time and what to check; the smoothed start (93 deg) is not taken for the reconstruction.
+    import shutil
+
+    for f in ("halcyon_vehicle.toml", "halcyon_aero.csv", "cats.toml"):
+        shutil.copy(HERE / f, tmp_path / f)
+    vehicle = tmp_path / "halcyon_vehicle.toml"
+    text = vehicle.read_text()
+    vehicle.write_text(re.sub(r"^(site_altitude = [^\n]*)$", r"\1\nsite_temperature = 300.0", text, count=1, flags=re.M))
+    assert "site_temperature" in vehicle.read_text()
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "rocketid_cli", "run", str(LOGS / CASES["halcyon"][0]), "--map", str(tmp_path / "cats.toml"),
+           "--vehicle", str(vehicle), "--out-dir", str(out), "-q"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(out / "identification.parquet", "identification")
+    warned = [w for w in meta["warnings"] if "passed the vertical" in w]
+    assert warned and "at t = 25.40 s (92 deg, 213 at most)" in warned[0] and "after the loaded coast" in warned[0], warned
+    assert "site_temperature: +12.7 K on the standard atmosphere here" in warned[0]
+    _, rmeta = read_table(out / "reconstruction.parquet", "reconstruction")
+    assert "past the vertical" in rmeta["start_from"], rmeta["start_from"]

@@ -650,3 +650,23 @@ def test_a_warm_day_is_flown_and_identified_in_its_own_air_and_refused_in_anothe
     with pytest.raises(InputError, match=r"its altitude was read in air \+25.0 K from the standard atmosphere, and the "
                                          r"vehicle .*standard.toml has no site_temperature \(\+0.0 K\); expected the same"):
         stage.identify(path, vehicle_path=tmp_path / "standard.toml")
+
+
+def test_a_barometer_climbing_faster_than_the_accelerometer_allows_turns_the_path_past_the_vertical(tmp_path):
+    # A passive coast from 86 deg whose altitude reads 8 % high (a warm day's standard height
+    # read the wrong way, or a scale error): the drag model's path can only be turned past the
+    # vertical by the readings. Past the apogee, into the loaded descent, that is refused, and
+    # identify ends the window at the barometric apogee instead, saying why.
+    text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
+    text = re.sub(r"elevation_deg = [0-9.]+", "elevation_deg = 86.0", text)
+    path = tmp_path / "steep.parquet"
+    sim.run(path, vehicle_from_text(text), [], seed=7, rate_hz=20.0)
+    tel, meta = read_table(path, "telemetry")
+    cols = {c: tel[c].to_numpy(dtype=float) for c in ("time", "altitude", "accel_x")}
+    cols["altitude"] = 1.08 * cols["altitude"]
+    high = tmp_path / "high.parquet"
+    write_table(high, cols, "telemetry", "test", {}, [], {k: v for k, v in meta.items() if k != "simulation"})
+    r, _ = stage.identify(high)
+    assert np.degrees(np.nanmax(r.columns["flight_path"])) <= 92.0
+    assert any("the flight path passed the vertical at t = 27.65 s" in w and "ends at the barometric apogee" in w
+               for w in r.warnings), r.warnings

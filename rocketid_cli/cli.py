@@ -492,7 +492,12 @@ def simulate(
         if stream:
             from .stages import streaming
 
-            sent = streaming.stream(result.columns, speed, udp, host)
+            columns = result.columns
+            if v.site_temperature is not None:  # a barometer sends the standard atmosphere's height, as live expects
+                from .core.atmosphere import standard_height
+
+                columns = {**columns, "altitude": standard_height(columns["altitude"], v.site_altitude, v.temperature_offset)}
+            sent = streaming.stream(columns, speed, udp, host)
             if not quiet:
                 print(f"simulate: streamed {sent} readings at {speed:g} x real time"
                       + (f" to udp:{host}:{udp}" if udp is not None else ""), file=sys.stderr)

@@ -216,3 +216,18 @@ def geometric_height(standard_height, site, dtemp):
     with np.errstate(invalid="ignore"):
         z = (hi - site) + dtemp / _L0 * np.log((_T0 + _L0 * hi) / (_T0 + _L0 * site))
         return np.where(x > _H_TROPO, z + (x - _H_TROPO) * (1.0 + dtemp / _T_TROPO), z)
+
+
+def standard_height(height, site, dtemp):
+    """Return the standard-atmosphere height above the site (m) that a barometer reads at a
+    geometric ``height`` above it (m) on a day ``dtemp`` K warmer than standard: the inverse of
+    :func:`geometric_height` (what a logger would report; ``simulate --stream`` sends it)."""
+    z = np.asarray(height, dtype=float)
+    if dtemp == 0.0:
+        return z.copy()
+    t_site = _T0 + _L0 * site
+    x = z * t_site / (t_site + dtemp)
+    for _ in range(2):
+        slope = 1.0 + dtemp / (_T0 + _L0 * np.minimum(site + x, _H_TROPO))
+        x = x - (geometric_height(x, site, dtemp) - z) / slope
+    return x

@@ -391,3 +391,26 @@ def test_live_reads_a_warm_days_barometer_as_ingest_does(tmp_path):
     for p in b:
         assert a[p]["value"] == pytest.approx(b[p]["value"], rel=1e-9), p
     assert json.loads(pq.read_schema(tel).metadata[b"rocketid"])["atmosphere"]["temperature_offset"] == pytest.approx(15.0)
+
+
+def test_a_warm_days_simulated_stream_reaches_live_as_a_barometer_sends_it(tmp_path):
+    # simulate flies the day's air and its telemetry holds geometric heights; its stream sends
+    # what a barometric logger would, the standard atmosphere's height, which live turns back.
+    # So simulate --stream | live gives what identify --causal gives on simulate's file.
+    from importlib import resources
+
+    warm = tmp_path / "warm.toml"
+    text = (resources.files("rocketid_cli.data") / "default_vehicle.toml").read_text()
+    warm.write_text(text.replace("site_altitude = 0.0", "site_altitude = 0.0\nsite_temperature = 308.15", 1))
+    (tmp_path / "default_aero.csv").write_text((resources.files("rocketid_cli.data") / "default_aero.csv").read_text())
+    tel, ident = tmp_path / "tel.parquet", tmp_path / "id.parquet"
+    for args in (["simulate", "--vehicle", warm, "--seed", SEED, "-o", tel], ["identify", tel, "--causal", "-o", ident]):
+        done = subprocess.run([*CMD, *map(str, args), "--quiet"], capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
+    sim = subprocess.Popen([*CMD, "simulate", "--vehicle", str(warm), "--stream", "--speed", "1000", "--seed", str(SEED)],
+                           stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    live = subprocess.run([*CMD, "live", "--vehicle", str(warm)], stdin=sim.stdout, capture_output=True, text=True, timeout=300)
+    sim.stdout.close()
+    assert sim.wait(timeout=60) == 0
+    assert live.returncode == 0, live.stderr
+    _same_estimates(_lines(final_only=True, text=live.stdout), json.loads(pq.read_schema(ident).metadata[b"rocketid"]), rtol=1e-6)

@@ -110,3 +110,11 @@ def test_a_warm_days_air_is_thinner_and_faster_at_the_same_height():
     t, p, rho, _ = (float(x) for x in atmosphere.air(2000.0, site, dtemp))
     assert h_std < site + 2000.0 and p == pytest.approx(float(atmosphere.pressure(h_std)), rel=1e-12)
     assert rho == pytest.approx(p / (atmosphere.R_AIR * t))
+
+
+def test_the_barometers_standard_height_inverts_the_geometric_one():
+    z = np.array([0.0, 10.0, 500.0, 3000.0, 12000.0, np.nan])
+    h = atmosphere.standard_height(z, 1350.0, 20.0)
+    assert np.allclose(atmosphere.geometric_height(h, 1350.0, 20.0), z, rtol=0, atol=1e-9, equal_nan=True)
+    assert np.all(h[1:5] < z[1:5])  # a warm day's barometer reads short of the climb
+    assert np.array_equal(atmosphere.standard_height(z, 1350.0, 0.0), z, equal_nan=True)

@@ -403,3 +403,43 @@ def test_a_warm_day_given_to_halcyon_turns_the_path_past_the_vertical_and_says_s
     assert "site_temperature: +12.7 K on the standard atmosphere here" in warned[0]
     _, rmeta = read_table(out / "reconstruction.parquet", "reconstruction")
     assert "past the vertical" in rmeta["start_from"], rmeta["start_from"]
+
+
+def _altos_variant(tmp_path, kind):
+    """The TeleMetrum's export rewritten as another AltOS export would be, in ``tmp_path``:
+    ``telemetry``, what a ground station records over the radio (about 3 of 10 rows received,
+    a 1.5 s fade in the coast, a few rows received twice, and rssi/lqi columns); ``easymini``,
+    a barometer-only board's export (time, state, pressure, altitude, height)."""
+    lines = (LOGS / CASES["telemetrum"][0]).read_text().splitlines()
+    header, rows = lines[0], lines[1:]
+    if kind == "telemetry":
+        rng = np.random.default_rng(0)
+        out = [header.replace("#version,serial,flight,call,time,", "#version,serial,flight,call,time,rssi,lqi,")]
+        for row in rows:
+            cells = row.split(",")
+            t = float(cells[4])
+            if rng.random() < 0.3 and not 10.0 < t < 11.5:
+                out += [",".join(cells[:5] + [" -80", " 90"] + cells[5:])] * (2 if rng.random() < 0.03 else 1)
+    else:
+        names = header.lstrip("#").split(",")
+        keep = [names.index(n) for n in ("version", "serial", "flight", "time", "state", "state_name", "pressure", "altitude",
+                                         "height")]  # the first 'altitude' is the barometer's (the GPS's comes later)
+        out = [",".join(names[i] for i in keep)] + [",".join(row.split(",")[i] for i in keep) for row in rows]
+    path = tmp_path / f"{kind}.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("kind,cd_range", [("telemetry", (0.27, 0.29)), ("easymini", (0.34, 0.41))])
+def test_other_altos_exports_of_the_same_flight_identify_with_default_settings(tmp_path, kind, cd_range):
+    # Measured: the ground station's record gives 0.276 (0.80 of the team's curve; the full log
+    # 0.281); the barometer-only export 0.375 (1.12, the altitude alone). Both exit 0 without a map.
+    log = _altos_variant(tmp_path, kind)
+    cmd = [sys.executable, "-m", "rocketid_cli", "run", str(log), "--vehicle", str(HERE / "prometheus_vehicle.toml"),
+           "--out-dir", str(tmp_path / "out"), "-q"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    cd, team, _ = loaded_drag(tmp_path / "out", "telemetrum")
+    assert cd_range[0] <= cd <= cd_range[1], f"median cd {cd:.3f} ({cd / team:.2f} of the team's curve)"
+    _, meta = read_table(tmp_path / "out" / "identification.parquet", "identification")
+    assert meta["model"] == "drag" and ("accel_x" in meta["channels"]) == (kind == "telemetry")

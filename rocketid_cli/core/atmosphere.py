@@ -204,30 +204,36 @@ def temperature_offset(site, site_temperature):
     return float(site_temperature) - float(isa_point(float(site))[0])
 
 
+@kernel
+def _height_fill(h, site, dtemp, to_geometric, out):
+    for i in range(h.size):
+        if not np.isfinite(h[i]):
+            out[i] = np.nan
+        elif to_geometric:
+            out[i] = _gain(site + h[i], site, dtemp)[0]
+        else:
+            out[i] = standard_height_point(h[i], site, dtemp) - site
+
+
+def _heights(h, site, dtemp, to_geometric):
+    h = np.asarray(h, dtype=float)
+    if dtemp == 0.0:
+        return h.copy()
+    out = np.empty(h.size)
+    _height_fill(np.ascontiguousarray(h).reshape(-1), float(site), float(dtemp), to_geometric, out)
+    return out.reshape(h.shape)
+
+
 def geometric_height(standard_height, site, dtemp):
     """Return the geometric height above the site (m) of a standard-atmosphere height above it
     (a barometer's reading: what loggers and ingest compute), on a day ``dtemp`` K warmer than
-    standard. NaN stays NaN."""
-    h = np.asarray(standard_height, dtype=float)
-    if dtemp == 0.0:
-        return h.copy()
-    x = site + h
-    hi = np.minimum(x, _H_TROPO)
-    with np.errstate(invalid="ignore"):
-        z = (hi - site) + dtemp / _L0 * np.log((_T0 + _L0 * hi) / (_T0 + _L0 * site))
-        return np.where(x > _H_TROPO, z + (x - _H_TROPO) * (1.0 + dtemp / _T_TROPO), z)
+    standard (:func:`_gain`). NaN stays NaN."""
+    return _heights(standard_height, site, dtemp, True)
 
 
 def standard_height(height, site, dtemp):
     """Return the standard-atmosphere height above the site (m) that a barometer reads at a
     geometric ``height`` above it (m) on a day ``dtemp`` K warmer than standard: the inverse of
-    :func:`geometric_height` (what a logger would report; ``simulate --stream`` sends it)."""
-    z = np.asarray(height, dtype=float)
-    if dtemp == 0.0:
-        return z.copy()
-    t_site = _T0 + _L0 * site
-    x = z * t_site / (t_site + dtemp)
-    for _ in range(2):
-        slope = 1.0 + dtemp / (_T0 + _L0 * np.minimum(site + x, _H_TROPO))
-        x = x - (geometric_height(x, site, dtemp) - z) / slope
-    return x
+    :func:`geometric_height` (:func:`standard_height_point`; what a logger would report, and
+    ``simulate --stream`` sends). NaN stays NaN."""
+    return _heights(height, site, dtemp, False)

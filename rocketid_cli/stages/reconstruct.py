@@ -266,11 +266,11 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     # prior (the boost fit's state) before any reading of the window corrected it.
     smoothed = all(f"smoothed_{c}" in ident for c in ("altitude", "velocity", "flight_path"))
     start_from = "the smoothed estimate at the window's start" if smoothed else "the filter's first estimate (its prior)"
-    if smoothed and np.degrees(float(ident["smoothed_flight_path"].iloc[0])) > PAST_VERTICAL:
+    gamma_smoothed = np.degrees(float(ident["smoothed_flight_path"].iloc[0])) if smoothed else None
+    if smoothed and gamma_smoothed > PAST_VERTICAL:
         # a path past the vertical is the readings' doing, not a coast's (idguards): not a start
         smoothed = False
-        start_from = (f"the filter's first estimate (its prior): the smoothed one's flight path, "
-                      f"{np.degrees(float(ident['smoothed_flight_path'].iloc[0])):.0f} deg, is past the vertical")
+        start_from = f"the filter's first estimate (its prior): the smoothed one's flight path, {gamma_smoothed:.0f} deg, is past the vertical"
     start = lambda c: float(ident[f"smoothed_{c}" if smoothed and f"smoothed_{c}" in ident else c].iloc[0])  # noqa: E731
     if mode == "full":
         x0 = [start(c) for c in ("altitude", "velocity", "pitch", "alpha", "pitch_rate")]

@@ -639,8 +639,10 @@ def warm(
         _say(quiet, "warm: " + ("the cache already holds the kernels; loading them" if was else
                                 f"compiling the numeric kernels (about {sum(COMPILE_SECONDS.values())} s on two cores)"))
         t0 = time.monotonic()
-        stage.warm()
+        built = stage.warm()
         jit.mark_warm(*stage.COMMANDS)
+        if built:
+            _say(quiet, f"warm: {built}")
         where = jit.CACHE_DIR if jit.CACHE_DIR is not None else "memory only (no writable cache folder)"
         _say(quiet, f"warm: done in {time.monotonic() - t0:.1f} s; the kernels are in {where}")
 

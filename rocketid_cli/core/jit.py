@@ -28,20 +28,34 @@ command, of a cache that holds the kernels it uses.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
+import json
 import os
+import re
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
-import numba
-from numba.core import caching
+import numpy as np
 
 _CORE = Path(__file__).resolve().parent
 _WARM = "complete"  # marker files complete-<command>: the cache holds the kernels that command uses
 
 
+def _numba_version() -> tuple[str, bytes]:
+    """numba's version and its version file, read without importing numba (0.15 s)."""
+    spec = importlib.util.find_spec("numba")
+    text = (Path(spec.origin).parent / "_version.py").read_bytes() if spec and spec.origin else b""
+    found = re.search(rb'"version": "([^"]+)"', text)
+    return (found.group(1).decode() if found else "unknown"), text
+
+
+NUMBA_VERSION, _NUMBA_STAMP = _numba_version()
+
+
 def _digest() -> str:
-    digest = hashlib.sha256(numba.__version__.encode())
+    digest = hashlib.sha256(_NUMBA_STAMP)
     for source in sorted(_CORE.glob("*.py")):
         digest.update(source.name.encode() + b"\0" + source.read_bytes())
     return digest.hexdigest()[:16]
@@ -91,43 +105,6 @@ def _choose() -> tuple[Path | None, str | None]:
 
 CACHE_DIR, CACHE_NOTE = _choose()
 
-# LLVM's optimisation level 2 instead of numba's 3, unless NUMBA_OPT says: the kernels run as
-# fast (identify on a 100 Hz log: 0.89 s against 0.88 s) and compile in two thirds of the time
-# (rocketid warm into an empty cache: 84 s against 126 s; docs/speed.md).
-if "NUMBA_OPT" not in os.environ:
-    numba.config.OPT = numba.config._OptLevel(2) if hasattr(numba.config, "_OptLevel") else 2
-
-
-class _ContentLocator(caching._CacheLocator):
-    """numba's cache locator for the core's kernels: :data:`CACHE_DIR`, stamped with :data:`DIGEST`."""
-
-    def __init__(self, py_func, py_file):
-        self._py_file = py_file  # numba's messages name it
-        self._lineno = py_func.__code__.co_firstlineno
-
-    def ensure_cache_path(self):
-        CACHE_DIR.mkdir(parents=True, exist_ok=True)
-
-    def get_cache_path(self):
-        return str(CACHE_DIR)
-
-    def get_source_stamp(self):
-        return DIGEST
-
-    def get_disambiguator(self):
-        return str(self._lineno)
-
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        if CACHE_DIR is None or Path(py_file).resolve().parent != _CORE:
-            return None
-        return cls(py_func, py_file)
-
-
-_IMPL = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.61
-if _ContentLocator not in _IMPL._locator_classes:
-    _IMPL._locator_classes.insert(0, _ContentLocator)
-
 
 def is_warm(what: str) -> bool:
     """Whether the kernels command ``what`` uses are in the cache (marked by :func:`mark_warm`)."""
@@ -140,17 +117,61 @@ def mark_warm(*what: str) -> None:
         return
     for name in what:
         try:
-            (CACHE_DIR / f"{_WARM}-{name}").write_text(numba.__version__ + "\n")
+            (CACHE_DIR / f"{_WARM}-{name}").write_text(NUMBA_VERSION + "\n")
         except OSError:
             pass
 
 
-def kernel(fn=None, *, inline=False):
-    """Return ``fn`` compiled by numba (cached where a folder can be written, numpy's error
-    model, no Python objects)."""
-    if fn is None:
-        return lambda f: kernel(f, inline=inline)
-    return numba.njit(cache=CACHE_DIR is not None, error_model="numpy", inline="always" if inline else "never")(fn)
+# -- numba, set up on first need ---------------------------------------------------------
+
+numba = None  # the module, once _setup() has run
+
+
+def _setup() -> None:
+    """Import numba and set it up for the core: LLVM's level 2, the content-keyed cache, and
+    numba's array functions without scipy.linalg."""
+    global numba
+    if numba is not None:
+        return
+    import numba as nb
+    from numba.core import caching
+
+    # LLVM's optimisation level 2 instead of numba's 3, unless NUMBA_OPT says: the kernels run as
+    # fast (identify on a 100 Hz log: 0.89 s against 0.88 s) and compile in two thirds of the time
+    # (rocketid warm into an empty cache: 84 s against 126 s; docs/speed.md).
+    if "NUMBA_OPT" not in os.environ:
+        nb.config.OPT = nb.config._OptLevel(2) if hasattr(nb.config, "_OptLevel") else 2
+
+    class _ContentLocator(caching._CacheLocator):
+        """numba's cache locator for the core's kernels: :data:`CACHE_DIR`, stamped with :data:`DIGEST`."""
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file  # numba's messages name it
+            self._lineno = py_func.__code__.co_firstlineno
+
+        def ensure_cache_path(self):
+            CACHE_DIR.mkdir(parents=True, exist_ok=True)
+
+        def get_cache_path(self):
+            return str(CACHE_DIR)
+
+        def get_source_stamp(self):
+            return DIGEST
+
+        def get_disambiguator(self):
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if CACHE_DIR is None or Path(py_file).resolve().parent != _CORE:
+                return None
+            return cls(py_func, py_file)
+
+    impl = getattr(caching, "CacheImpl", None) or caching._CacheImpl  # renamed in numba 0.61
+    if not any(c.__name__ == "_ContentLocator" for c in impl._locator_classes):
+        impl._locator_classes.insert(0, _ContentLocator)
+    _array_functions_without_blas()
+    numba = nb
 
 
 def _array_functions_without_blas() -> None:
@@ -159,8 +180,6 @@ def _array_functions_without_blas() -> None:
     whether ``np.dot`` and ``np.linalg`` can compile; no kernel here uses them (the filter's
     linear algebra is written out, :mod:`.ukf`), and importing scipy.linalg cost each command
     about 0.25 s. Later imports of scipy.linalg work as usual."""
-    import sys
-
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
         return
     sys.modules["scipy.linalg"] = None  # import scipy.linalg... raises ImportError
@@ -170,4 +189,158 @@ def _array_functions_without_blas() -> None:
         del sys.modules["scipy.linalg"]
 
 
-_array_functions_without_blas()
+def _njit(fn, inline):
+    return numba.njit(cache=CACHE_DIR is not None, error_model="numpy", inline="always" if inline else "never")(fn)
+
+
+# -- the start-up module: kernels compiled ahead of time -----------------------------------
+#
+# `rocketid warm` also builds, into the cache folder, an extension module holding the kernels
+# that identify calls from Python, compiled ahead of time (:mod:`.aot`). Where it is there,
+# ``kernel`` gives each kernel as a :class:`Kernel` that calls the module's machine code
+# without importing numba at all (numba's import and its compiler's set-up are 0.35-0.5 s of
+# a command). A call the module does not hold (another kernel, or other argument types) sets
+# numba up, compiles or loads every kernel as before (:func:`use_jit`) and goes on there.
+
+AOT_MODULE = "rocketid_aot"
+AOT_MANIFEST = "aot.json"
+_KERNELS: list = []  # every Kernel made, for use_jit
+_JIT_ONLY = False  # use_jit has run: every kernel is numba's from then on
+
+
+def aot_paths(folder: Path) -> tuple[Path, Path]:
+    """The start-up module's file and its manifest in the cache folder ``folder``."""
+    from importlib.machinery import EXTENSION_SUFFIXES
+
+    return folder / f"{AOT_MODULE}{EXTENSION_SUFFIXES[0]}", folder / AOT_MANIFEST
+
+
+def _load_aot():
+    """Return (module, {kernel key: [(function, argument spec), ...]}) from the cache folder,
+    or None where there is none (or ROCKETID_JIT is set, or it cannot be loaded)."""
+    if CACHE_DIR is None or os.environ.get("ROCKETID_JIT"):
+        return None
+    library, manifest = aot_paths(CACHE_DIR)
+    try:
+        spec = json.loads(manifest.read_text())
+        if spec.get("digest") != DIGEST or not library.is_file():
+            return None
+        from importlib.machinery import ExtensionFileLoader
+        from importlib.util import module_from_spec, spec_from_file_location
+
+        loader = ExtensionFileLoader(AOT_MODULE, str(library))
+        module = module_from_spec(spec_from_file_location(AOT_MODULE, str(library), loader=loader))
+        loader.exec_module(module)
+        table = {}
+        for export in spec["exports"]:
+            table.setdefault(export["kernel"], []).append((getattr(module, export["name"]), export["args"]))
+        return module, table
+    except (OSError, ValueError, KeyError, ImportError, AttributeError):
+        return None
+
+
+_AOT = _load_aot()
+AOT = _AOT is not None  # this process runs identify's kernels from the start-up module
+
+
+def kernel_key(fn) -> str:
+    return f"{fn.__module__}:{fn.__qualname__}"
+
+
+def _fits(spec, value) -> bool:
+    """Whether ``value`` is what the compiled export's argument ``spec`` takes, exactly as numba
+    would type it: the export's wrapper checks nothing itself (a strided array given for a
+    contiguous one would be read as contiguous)."""
+    kind = spec[0]
+    if kind == "array":
+        _, dtype, ndim, layout, readonly = spec
+        if not (type(value) is np.ndarray and value.dtype.str == dtype and value.ndim == ndim
+                and value.flags.aligned and value.flags.writeable == (not readonly)):
+            return False
+        return layout == "A" or (value.flags.c_contiguous if layout == "C" else value.flags.f_contiguous)
+    if kind == "float64":
+        return type(value) is float or type(value) is np.float64
+    if kind == "int64":
+        return (type(value) is int and -2 ** 63 <= value < 2 ** 63) or type(value) is np.int64
+    if kind == "boolean":
+        return type(value) is bool or type(value) is np.bool_
+    if kind == "tuple":
+        _, name, fields = spec
+        return (isinstance(value, tuple) and type(value).__name__ == name and len(value) == len(fields)
+                and all(_fits(f, v) for f, v in zip(fields, value)))
+    return False
+
+
+def flat_arguments(specs, args):
+    """The export's flat arguments for ``args`` (named tuples spread into their fields), or
+    None if they are not exactly what the export was compiled for."""
+    if len(specs) != len(args):
+        return None
+    flat = []
+    for spec, value in zip(specs, args):
+        if not _fits(spec, value):
+            return None
+        if spec[0] == "tuple":
+            flat.extend(value)
+        else:
+            flat.append(value)
+    return flat
+
+
+class Kernel:
+    """A kernel in a process that has the start-up module: its compiled export where the
+    arguments fit one, else numba's dispatcher (:func:`use_jit`)."""
+
+    def __init__(self, fn, inline):
+        self.py_func, self._inline, self.dispatcher = fn, inline, None
+        self.__name__, self.__qualname__, self.__module__ = fn.__name__, fn.__qualname__, fn.__module__
+        self.__doc__ = fn.__doc__
+        self._exports = _AOT[1].get(kernel_key(fn), []) if _AOT is not None else []
+
+    def __call__(self, *args):
+        for function, specs in self._exports:
+            flat = flat_arguments(specs, args)
+            if flat is not None:
+                return function(*flat)
+        if self.dispatcher is None:
+            use_jit()
+        return self.dispatcher(*args)
+
+    def __repr__(self):
+        return f"<rocketid kernel {kernel_key(self.py_func)}>"
+
+
+def use_jit() -> None:
+    """Set numba up and make every kernel a numba dispatcher: in each module of the package the
+    Kernels are replaced by their dispatchers (numba resolves a kernel's callees through its
+    module's globals), and a Kernel still held elsewhere calls its dispatcher."""
+    global _JIT_ONLY
+    _setup()
+    if _JIT_ONLY:
+        return
+    _JIT_ONLY = True
+    for k in _KERNELS:
+        if k.dispatcher is None:
+            k.dispatcher = _njit(k.py_func, k._inline)
+    swap = {id(k): k.dispatcher for k in _KERNELS}
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name == "rocketid_cli" or name.startswith("rocketid_cli.")):
+            continue
+        space = vars(module)
+        for attr, value in list(space.items()):
+            if type(value) is Kernel:
+                space[attr] = swap[id(value)]
+
+
+def kernel(fn=None, *, inline=False):
+    """Return ``fn`` compiled by numba (cached where a folder can be written, numpy's error
+    model, no Python objects): a numba dispatcher, or where the start-up module is loaded a
+    :class:`Kernel` that calls its machine code."""
+    if fn is None:
+        return lambda f: kernel(f, inline=inline)
+    if _AOT is None or _JIT_ONLY:
+        _setup()
+        return _njit(fn, inline)
+    k = Kernel(fn, inline)
+    _KERNELS.append(k)
+    return k

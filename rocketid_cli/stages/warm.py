@@ -30,7 +30,10 @@ def simulator(path) -> None:
     simulate.run(Path(path), default_vehicle(), [], seed=0)
 
 
-def warm() -> None:
+def warm() -> str | None:
+    """Compile every kernel into the cache; then build identify's start-up module there
+    (:mod:`..core.aot`). Return what the build did, for the user (None: no cache folder)."""
+    jit.use_jit()
     with tempfile.TemporaryDirectory(prefix="rocketid-warm-") as d:
         tel = Path(d) / "flight.parquet"
         child = None
@@ -52,3 +55,10 @@ def warm() -> None:
             write_table(path, {c: frame[c].to_numpy() for c in keep}, "telemetry", "warm", {}, [],
                         {k: v for k, v in meta.items() if k in ("vehicle", "liftoff_time", "burnout_time")})
             identify.identify(path)
+    if jit.CACHE_DIR is None:
+        return None
+    if jit.AOT:
+        return "identify's kernels compiled ahead of time were already there"
+    from ..core import aot
+
+    return aot.build(jit.CACHE_DIR)

@@ -15,6 +15,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+import pyarrow.parquet as pq
 import pytest
 
 from rocketid_cli.core import jit
@@ -157,15 +159,59 @@ def test_a_prefilled_cache_that_cannot_be_written_is_copied_to_the_fallback(tmp_
     assert "its kernels were copied to" in note
 
 
-def test_warm_fills_the_cache_and_marks_it(tmp_path):
+# identify in a child process: the start-up module's state, numba's, and the table written.
+AOT_PROBE = ("import sys\n"
+             "from rocketid_cli.stages import identify\n"
+             "from rocketid_cli.core import jit\n"
+             "identify.run(sys.argv[1], sys.argv[2])\n"
+             "print(jit.AOT, 'numba' in sys.modules)\n")
+# A kernel of the module given arguments it was not built for: a strided array, where the
+# export takes a contiguous one (its wrapper would read it as contiguous).
+STRIDED_PROBE = ("import sys, numpy as np\n"
+                 "from rocketid_cli.core import atmosphere, jit\n"
+                 "h = np.linspace(0.0, 9000.0, 10)\n"
+                 "want = np.empty((4, 5)); atmosphere._isa_fill.py_func(h[::2].copy(), want)\n"
+                 "got = np.empty((4, 5)); atmosphere._isa_fill(h[::2], got)\n"
+                 "print(jit.AOT, 'numba' in sys.modules, np.array_equal(got, want))\n")
+
+
+def test_warm_fills_the_cache_marks_it_and_builds_the_start_up_module(tmp_path):
     cache = tmp_path / "cache"
     if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():  # start from the kernels compiled so far, minus the markers
-        shutil.copytree(jit.CACHE_DIR, cache / jit.DIGEST, ignore=shutil.ignore_patterns("complete-*"))
+        shutil.copytree(jit.CACHE_DIR, cache / jit.DIGEST,
+                        ignore=shutil.ignore_patterns("complete-*", f"{jit.AOT_MODULE}*", jit.AOT_MANIFEST))
     env = _env(ROCKETID_CACHE_DIR=cache)
     done = subprocess.run([sys.executable, "-m", "rocketid_cli", "warm"], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     assert "warm: done in" in done.stdout and str(cache / jit.DIGEST) in done.stdout
     assert {p.name for p in (cache / jit.DIGEST).glob("complete-*")} == {"complete-simulate", "complete-identify"}
+    assert "compiled ahead of time into" in done.stdout, done.stdout
+    library, manifest = jit.aot_paths(cache / jit.DIGEST)
+    assert library.is_file() and manifest.is_file()
+    # identify runs on the module without importing numba, and writes the table numba's own
+    # kernels write, to the bit.
+    tel = tmp_path / "f.parquet"
+    made = subprocess.run([sys.executable, "-m", "rocketid_cli", "simulate", "--seed", "5", "--rate", "20", "-o", str(tel),
+                           "-q"], capture_output=True, text=True, env=env)
+    assert made.returncode == 0, made.stderr
+    fast = subprocess.run([sys.executable, "-c", AOT_PROBE, str(tel), str(tmp_path / "aot.parquet")], capture_output=True,
+                          text=True, env=env)
+    assert fast.returncode == 0, fast.stderr
+    assert fast.stdout.split() == ["True", "False"], fast.stdout
+    slow = subprocess.run([sys.executable, "-c", AOT_PROBE, str(tel), str(tmp_path / "jit.parquet")], capture_output=True,
+                          text=True, env={**env, "ROCKETID_JIT": "1"})
+    assert slow.returncode == 0, slow.stderr
+    assert slow.stdout.split() == ["False", "True"], slow.stdout
+    a, b = pq.read_table(tmp_path / "aot.parquet"), pq.read_table(tmp_path / "jit.parquet")
+    assert a.schema.metadata == b.schema.metadata
+    assert a.column_names == b.column_names
+    for name in a.column_names:
+        x, y = a[name].to_numpy(), b[name].to_numpy()
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+    # Arguments the module was not built for go to numba, and give the right answer.
+    strided = subprocess.run([sys.executable, "-c", STRIDED_PROBE], capture_output=True, text=True, env=env)
+    assert strided.returncode == 0, strided.stderr
+    assert strided.stdout.split() == ["True", "True", "True"], strided.stdout
     # A command whose kernels are marked says nothing about compiling.
     again = subprocess.run([sys.executable, "-m", "rocketid_cli", "simulate", "-o", str(tmp_path / "f.parquet")],
                            capture_output=True, text=True, env=env)

@@ -23,6 +23,13 @@ temporary directory, and a cache already filled there is copied over first. With
 writable folder at all, they compile in memory for the run. :data:`CACHE_NOTE` says which,
 for the shell to print once; :func:`is_warm` and :func:`mark_warm` keep a marker, per
 command, of a cache that holds the kernels it uses.
+
+numba itself is imported only when a kernel is first needed. ``rocketid warm`` also builds a
+start-up module in the cache folder (:mod:`.aot`): the kernels identify calls from Python,
+compiled ahead of time. Where it is there, a process runs those kernels from it without
+importing numba, which with its compiler's set-up is 0.35-0.5 s of a short command; any
+other call sets numba up as above (:class:`Kernel`, :func:`use_jit`). ``ROCKETID_JIT=1``
+or ``NUMBA_DISABLE_JIT=1`` leaves the module unused.
 """
 
 from __future__ import annotations
@@ -217,8 +224,9 @@ def aot_paths(folder: Path) -> tuple[Path, Path]:
 
 def _load_aot():
     """Return (module, {kernel key: [(function, argument spec), ...]}) from the cache folder,
-    or None where there is none (or ROCKETID_JIT is set, or it cannot be loaded)."""
-    if CACHE_DIR is None or os.environ.get("ROCKETID_JIT"):
+    or None where there is none, or it cannot be loaded, or ROCKETID_JIT is set, or
+    NUMBA_DISABLE_JIT (which runs the kernels as plain Python, for debugging)."""
+    if CACHE_DIR is None or os.environ.get("ROCKETID_JIT") or os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
         return None
     library, manifest = aot_paths(CACHE_DIR)
     try:

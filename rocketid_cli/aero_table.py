@@ -98,50 +98,61 @@ def parse_aero_table(text: str, source: str) -> AeroTable:
         raise VehicleError("the coefficient table needs a 'mach' grid column", file=source, row=header_line)
     if not any(v in header for v in VALUE_COLUMNS):
         raise VehicleError(f"the coefficient table has no value column; expected any of {', '.join(VALUE_COLUMNS)}", file=source, row=header_line)
-    data = []
-    for line, r in rows[1:]:
-        if len(r) != len(header):
-            raise VehicleError(f"expected {len(header)} fields, got {len(r)}", file=source, row=line)
-        vals = []
-        for name, cell in zip(header, r):
-            try:
-                v = float(cell)
-            except ValueError:
-                raise VehicleError(f"expected a number, got {cell.strip()!r}", file=source, row=line, column=name) from None
-            if not np.isfinite(v):
-                raise VehicleError(f"expected a finite number, got {cell.strip()!r}", file=source, row=line, column=name)
-            vals.append(v)
-        data.append((line, vals))
-    if not data:
+    if len(rows) < 2:
         raise VehicleError("the coefficient table has a header but no rows", file=source)
-    col = {name: np.array([v[i] for _, v in data]) for i, name in enumerate(header)}
-    lines = np.array([line for line, _ in data])
+    lines = np.array([line for line, _ in rows[1:]])
+    numbers = None
+    if all(len(r) == len(header) for _, r in rows[1:]):
+        try:
+            numbers = np.array([[float(cell) for cell in r] for _, r in rows[1:]])
+        except ValueError:
+            pass
+    if numbers is None or not np.isfinite(numbers).all():  # find the first bad row or cell, for its message
+        for line, r in rows[1:]:
+            if len(r) != len(header):
+                raise VehicleError(f"expected {len(header)} fields, got {len(r)}", file=source, row=line)
+            for name, cell in zip(header, r):
+                try:
+                    v = float(cell)
+                except ValueError:
+                    raise VehicleError(f"expected a number, got {cell.strip()!r}", file=source, row=line, column=name) from None
+                if not np.isfinite(v):
+                    raise VehicleError(f"expected a finite number, got {cell.strip()!r}", file=source, row=line,
+                                       column=name)
+    col = {name: numbers[:, i] for i, name in enumerate(header)}
+    n_rows = len(lines)
     present = tuple(g for g in GRID_COLUMNS if g in header)
     axes, index = [], []
     for g in GRID_COLUMNS:
         if g in col:
             axis, inv = np.unique(col[g], return_inverse=True)
         else:
-            axis, inv = np.zeros(1), np.zeros(len(data), dtype=int)
+            axis, inv = np.zeros(1), np.zeros(n_rows, dtype=int)
         axes.append(axis)
-        index.append(inv)
+        index.append(inv.reshape(-1))
     if col["mach"].min() < 0:
         bad = int(np.argmin(col["mach"]))
         raise VehicleError("expected a Mach number >= 0", file=source, row=int(lines[bad]), column="mach")
     shape = tuple(len(a) for a in axes)
-    seen = np.full(shape, -1, dtype=int)
-    values = np.zeros(shape + (len(VALUE_COLUMNS),))
-    for k in range(len(data)):
-        cell = tuple(ix[k] for ix in index)
-        if seen[cell] >= 0:
-            point = ", ".join(f"{g}={col[g][k]:g}" for g in present)
-            raise VehicleError(f"grid point ({point}) appears again (first at row {seen[cell]})", file=source, row=int(lines[k]))
-        seen[cell] = lines[k]
-        for j, name in enumerate(VALUE_COLUMNS):
-            if name in col:
-                values[cell + (j,)] = col[name][k]
-    if (seen < 0).any():
-        missing = np.argwhere(seen < 0)[0]
+    flat = np.ravel_multi_index(tuple(index), shape)
+    order = np.argsort(flat, kind="stable")  # rows of one grid point together, in the table's order
+    again = np.flatnonzero(flat[order][1:] == flat[order][:-1]) + 1
+    if again.size:
+        k = int(order[again].min())  # the first row that repeats a grid point
+        first = int(np.flatnonzero(flat == flat[k])[0])
+        point = ", ".join(f"{g}={col[g][k]:g}" for g in present)
+        raise VehicleError(f"grid point ({point}) appears again (first at row {lines[first]})", file=source,
+                           row=int(lines[k]))
+    seen = np.zeros(int(np.prod(shape)), dtype=bool)
+    seen[flat] = True
+    values = np.zeros((seen.size, len(VALUE_COLUMNS)))
+    for j, name in enumerate(VALUE_COLUMNS):
+        if name in col:
+            values[flat, j] = col[name]
+    values = values.reshape(shape + (len(VALUE_COLUMNS),))
+    seen = seen.reshape(shape)
+    if not seen.all():
+        missing = np.argwhere(~seen)[0]
         point = ", ".join(f"{g}={axes[i][missing[i]]:g}" for i, g in enumerate(GRID_COLUMNS) if g in present)
         raise VehicleError(
             f"the grid is incomplete: no row for ({point}); expected every combination of the grid values "

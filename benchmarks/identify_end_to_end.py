@@ -5,14 +5,16 @@ filtering alone, on one log.
 
 Simulates the default flight at ``--rate`` Hz (or takes ``--log``, a telemetry file), runs
 ``rocketid identify`` on it as a new process (once to fill numba's cache if it is empty,
-then the best of three), and runs filterpy's UnscentedKalmanFilter over the same window
+then the best of ``--pairs``; also with ``ROCKETID_JIT=1``, numba's cache without the
+start-up module), and runs filterpy's UnscentedKalmanFilter over the same window
 with the same states, channels, noise, initial state and substeps that identify recorded
 in its metadata, the model given to filterpy as Python (the project's model functions
 uncompiled, NUMBA_DISABLE_JIT=1, in a child process). The floor is a process that reads the
 same telemetry with pyarrow and writes a table of identify's rows and columns with numpy and
 pyarrow alone: what any command that reads a log and writes a table pays. The floor and
-identify are timed in turn, three pairs, and the best of each is kept. Prints the times and
-the ratios.
+identify are timed in turn, ``--pairs`` pairs (5), and the best of each is kept. It first runs
+``rocketid warm`` (which returns at once where the cache is complete) so that identify runs
+on its start-up module, and says whether it did. Prints the times and the ratios.
 """
 
 from __future__ import annotations
@@ -112,12 +114,21 @@ def main():
     ap.add_argument("--rate", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--log")
+    ap.add_argument("--pairs", type=int, default=5, help="floor and identify timed in turn this many times (best of each)")
     ap.add_argument("--child", nargs=2, metavar=("LOG", "IDENTIFIED"))
     args = ap.parse_args()
     if args.child:
         print(json.dumps(filterpy_filtering(*args.child)))
         return 0
     rocketid = [sys.executable, "-m", "rocketid_cli"]
+    # The commands run as a user's do: Python writes its bytecode (a shell that sets
+    # PYTHONDONTWRITEBYTECODE would have every changed module compiled from source on every
+    # run), and `rocketid warm` has built identify's start-up module (it returns at once
+    # where the cache is already complete).
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    subprocess.run(rocketid + ["warm", "-q"], check=True)
+    aot = subprocess.run([sys.executable, "-c", "from rocketid_cli.core import jit; print(jit.AOT)"], capture_output=True,
+                         text=True, check=True).stdout.strip() == "True"
     with tempfile.TemporaryDirectory() as d:
         log = args.log or str(Path(d) / "flight.parquet")
         if not args.log:
@@ -129,21 +140,26 @@ def main():
         import pyarrow.parquet as pq
         shape = pq.read_metadata(out)
         floor_cmd = [sys.executable, "-c", FLOOR, log, str(Path(d) / "floor.parquet"), str(shape.num_rows), str(shape.num_columns)]
-        best, floor = np.inf, np.inf
-        for _ in range(3):
+        best, floor, jit = np.inf, np.inf, np.inf
+        for _ in range(args.pairs):
             t0 = time.perf_counter()
             subprocess.run(floor_cmd, check=True)
             floor = min(floor, time.perf_counter() - t0)
             t0 = time.perf_counter()
             subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True)
             best = min(best, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            subprocess.run(rocketid + ["identify", log, "-o", out, "-q"], check=True, env=dict(os.environ, ROCKETID_JIT="1"))
+            jit = min(jit, time.perf_counter() - t0)
         done = subprocess.run([sys.executable, __file__, "--child", log, out], env=dict(os.environ, NUMBA_DISABLE_JIT="1"),
                               capture_output=True, text=True, check=True)
         ref, steps, n, m, n_sub = json.loads(done.stdout.strip().splitlines()[-1])
     print(f"log: {'default simulated flight at %g Hz' % args.rate if not args.log else args.log}; "
           f"window {steps} steps, {n} states, {m} channels, {n_sub} RK4 substeps per step")
-    print(f"rocketid identify, whole command (best of 3): {best:6.2f} s   (first run: {first:.2f} s)")
-    print(f"read-and-write floor, numpy and pyarrow (best of 3): {floor:6.2f} s")
+    print(f"identify's start-up module (rocketid warm): {'used' if aot else 'not built: numba loads its cache'}")
+    print(f"rocketid identify, whole command (best of {args.pairs}): {best:6.2f} s   (first run: {first:.2f} s)")
+    print(f"rocketid identify without it, ROCKETID_JIT=1 (best of {args.pairs}): {jit:6.2f} s   ({jit / floor:.1f} x the floor)")
+    print(f"read-and-write floor, numpy and pyarrow (best of {args.pairs}): {floor:6.2f} s")
     print(f"filterpy UKF, filtering alone, model as Python: {ref:6.2f} s")
     print(f"identify / floor: {best / floor:.1f} x   (goal: at most 2.5 x)")
     print(f"filterpy / identify: {ref / best:.1f} x   (goal: at least 20 x)")

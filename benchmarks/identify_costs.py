@@ -10,8 +10,9 @@ log is identified twice:
 
 - as the command, `python -m rocketid_cli identify` in a new process (the best of two);
 - in a new process that does the command's steps itself and times each one: start-up
-  (importing the stages and numba's first call, which sets up its compiler target and loads
-  the cached kernels), read (the telemetry, the vehicle and the tuning), filter (the plan and
+  (importing the stages and the first kernel call: with the start-up module that
+  ``rocketid warm`` builds, which the script runs first, only the module's own; without it,
+  numba's, which sets up its compiler target and loads a cached kernel), read (the telemetry, the vehicle and the tuning), filter (the plan and
   the filter passes), summary (the result's metadata, the guards and the [launch] check)
   and write (the identification table).
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -36,12 +38,13 @@ PHASES = r'''
 import json, sys, time
 t0 = time.perf_counter()
 from dataclasses import replace
-from rocketid_cli.core.atmosphere import isa_point
+import numpy as np
+from rocketid_cli.core.atmosphere import isa
 from rocketid_cli.stages import idguards, idpasses, idplan, idread, identify, idresult
 from rocketid_cli.stages.common import resolve_vehicle
 from rocketid_cli.stages.idtuning import load_tuning
 from rocketid_cli.tables import input_record, write_table
-isa_point(0.0)  # numba's first call: its target, and a cached kernel
+isa(np.zeros(1))  # the first kernel call: the start-up module's, or numba's target and a cached kernel
 t1 = time.perf_counter()
 path, out = sys.argv[1], sys.argv[2]
 flight = idread.read(path)
@@ -97,6 +100,8 @@ def main():
     ap.add_argument("--lengths", type=float, nargs="+", default=[40.0, 600.0, 3600.0], help="s of log")
     args = ap.parse_args()
     rows = []
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)  # as a user's Python: bytecode written once, then loaded
+    subprocess.run(ROCKETID + ["warm", "-q"], check=True)
     with tempfile.TemporaryDirectory() as d:
         for rate in args.rates:
             for length in args.lengths:

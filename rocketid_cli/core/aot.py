@@ -105,10 +105,14 @@ def build(folder: Path) -> str:
     """Build the start-up module into the cache folder ``folder`` (replacing any there); return
     what was done, for the user."""
     jit.use_jit()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        from numba.pycc import CC
-    cc = CC(jit.AOT_MODULE)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            from numba.pycc import CC
+
+            cc = CC(jit.AOT_MODULE)  # looks for the C compiler
+    except Exception as exc:  # noqa: BLE001 -- no pycc in this numba, no C compiler: identify runs on numba's cache
+        return _not_built(exc)
     exports = []
     for key in EXPORTS:
         dispatcher = _dispatcher(key)
@@ -130,9 +134,8 @@ def build(folder: Path) -> str:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 _quietly(cc.compile)
-        except Exception as exc:  # noqa: BLE001 -- no C compiler, a pycc change: identify runs on numba's cache
-            why = str(exc).strip().splitlines()[-1] if str(exc).strip() else type(exc).__name__
-            return f"the start-up module could not be built ({why}); identify loads numba's cache instead"
+        except Exception as exc:  # noqa: BLE001 -- the C compiler failed, a pycc change: identify runs on numba's cache
+            return _not_built(exc)
         built = next(Path(d).glob(f"{jit.AOT_MODULE}*"))
         manifest.unlink(missing_ok=True)  # the manifest marks a complete module: gone first, written last
         shutil.move(str(built), library.with_suffix(".tmp"))
@@ -142,6 +145,14 @@ def build(folder: Path) -> str:
                                "exports": exports}, indent=1))
     os.replace(tmp, manifest)
     return f"identify's kernels compiled ahead of time into {library.name} ({len(exports)} exports)"
+
+
+def _not_built(exc) -> str:
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    why = (lines[0].split(". ")[0] if lines else type(exc).__name__)[:200]
+    if "without the compiler" in why:  # pycc's words for a missing C compiler
+        why = "no working C compiler was found"
+    return f"the start-up module could not be built ({why}); identify loads numba's cache instead"
 
 
 def _quietly(work):

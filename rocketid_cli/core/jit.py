@@ -42,6 +42,7 @@ import re
 import shutil
 import sys
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -213,6 +214,7 @@ AOT_MODULE = "rocketid_aot"
 AOT_MANIFEST = "aot.json"
 _KERNELS: list = []  # every Kernel made, for use_jit
 _JIT_ONLY = False  # use_jit has run: every kernel is numba's from then on
+_SWITCH = threading.Lock()
 
 
 def aot_paths(folder: Path) -> tuple[Path, Path]:
@@ -323,21 +325,22 @@ def use_jit() -> None:
     Kernels are replaced by their dispatchers (numba resolves a kernel's callees through its
     module's globals), and a Kernel still held elsewhere calls its dispatcher."""
     global _JIT_ONLY
-    _setup()
-    if _JIT_ONLY:
-        return
-    _JIT_ONLY = True
-    for k in _KERNELS:
-        if k.dispatcher is None:
-            k.dispatcher = _njit(k.py_func, k._inline)
-    swap = {id(k): k.dispatcher for k in _KERNELS}
-    for name, module in list(sys.modules.items()):
-        if module is None or not (name == "rocketid_cli" or name.startswith("rocketid_cli.")):
-            continue
-        space = vars(module)
-        for attr, value in list(space.items()):
-            if type(value) is Kernel:
-                space[attr] = swap[id(value)]
+    with _SWITCH:  # a worker with several threads: one switch
+        _setup()
+        if _JIT_ONLY:
+            return
+        for k in _KERNELS:
+            if k.dispatcher is None:
+                k.dispatcher = _njit(k.py_func, k._inline)
+        swap = {id(k): k.dispatcher for k in _KERNELS}
+        for name, module in list(sys.modules.items()):
+            if module is None or not (name == "rocketid_cli" or name.startswith("rocketid_cli.")):
+                continue
+            space = vars(module)
+            for attr, value in list(space.items()):
+                if type(value) is Kernel:
+                    space[attr] = swap[id(value)]
+        _JIT_ONLY = True
 
 
 def kernel(fn=None, *, inline=False):

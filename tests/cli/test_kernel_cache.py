@@ -13,6 +13,7 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 from pathlib import Path
 
 import numpy as np
@@ -175,11 +176,24 @@ STRIDED_PROBE = ("import sys, numpy as np\n"
                  "print(jit.AOT, 'numba' in sys.modules, np.array_equal(got, want))\n")
 
 
-def test_warm_fills_the_cache_marks_it_and_builds_the_start_up_module(tmp_path):
+def _c_compiler() -> bool:
+    name = os.environ.get("CC") or (sysconfig.get_config_var("CC") or "cc").split()[0]
+    return shutil.which(name) is not None
+
+
+def _cache_without_markers(tmp_path) -> Path:
+    """A cache folder holding the kernels compiled so far, without warm's markers and the
+    start-up module (so that warm builds it)."""
     cache = tmp_path / "cache"
-    if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():  # start from the kernels compiled so far, minus the markers
+    if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():
         shutil.copytree(jit.CACHE_DIR, cache / jit.DIGEST,
                         ignore=shutil.ignore_patterns("complete-*", f"{jit.AOT_MODULE}*", jit.AOT_MANIFEST))
+    return cache
+
+
+@pytest.mark.skipif(not _c_compiler(), reason="no C compiler: the start-up module cannot be built here")
+def test_warm_fills_the_cache_marks_it_and_builds_the_start_up_module(tmp_path):
+    cache = _cache_without_markers(tmp_path)
     env = _env(ROCKETID_CACHE_DIR=cache)
     done = subprocess.run([sys.executable, "-m", "rocketid_cli", "warm"], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
@@ -217,3 +231,21 @@ def test_warm_fills_the_cache_marks_it_and_builds_the_start_up_module(tmp_path):
                            capture_output=True, text=True, env=env)
     assert again.returncode == 0, again.stderr
     assert "compiling" not in again.stderr
+
+
+def test_without_a_c_compiler_warm_says_so_and_identify_runs_on_numbas_cache(tmp_path):
+    cache = _cache_without_markers(tmp_path)
+    env = _env(ROCKETID_CACHE_DIR=cache, CC="/bin/false")  # a compiler that fails every compile
+    done = subprocess.run([sys.executable, "-m", "rocketid_cli", "warm"], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "the start-up module could not be built (" in done.stdout and "numba's cache instead" in done.stdout, done.stdout
+    library, manifest = jit.aot_paths(cache / jit.DIGEST)
+    assert not library.exists() and not manifest.exists()
+    tel = tmp_path / "f.parquet"
+    made = subprocess.run([sys.executable, "-m", "rocketid_cli", "simulate", "--seed", "5", "-o", str(tel), "-q"],
+                          capture_output=True, text=True, env=env)
+    assert made.returncode == 0, made.stderr
+    ran = subprocess.run([sys.executable, "-c", AOT_PROBE, str(tel), str(tmp_path / "id.parquet")], capture_output=True,
+                         text=True, env=env)
+    assert ran.returncode == 0, ran.stderr
+    assert ran.stdout.split() == ["False", "True"], ran.stdout

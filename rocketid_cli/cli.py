@@ -77,7 +77,8 @@ def _root(
 # s to compile each command's kernels once on a two-core machine (identify into an empty cache:
 # 18.8 s, most of it the filter's step loop; rocketid warm, the simulator's at the same time on
 # the second core: 17.8 s; docs/speed.md)
-COMPILE_SECONDS = {"identify": 20, "simulate": 5}
+COMPILE_SECONDS = {"identify": 15, "simulate": 5}  # a first run's compile on two idle cores (docs/speed.md)
+WARM_SECONDS = 25  # rocketid warm into an empty cache, the start-up module included
 
 
 def _cache_note(quiet: bool, jit) -> None:
@@ -87,20 +88,30 @@ def _cache_note(quiet: bool, jit) -> None:
 
 
 @contextmanager
-def _kernels(quiet: bool, command: str, uses=None):
+def _kernels(quiet: bool, command: str, uses=None, helper=False):
     """Around a command that runs the compiled kernels: say what the kernel cache did where it
     could not be used as configured, and that this first run compiles; mark the cache once
-    the command has succeeded. ``uses``: the commands whose kernels it runs (default: its own)."""
+    the command has succeeded. ``uses``: the commands whose kernels it runs (default: its own).
+    ``helper``: the command identifies one log in this process, so a first run compiles the
+    filter loop's kernels in a second process meanwhile (:mod:`.stages.precompile`)."""
     from .core import jit
 
     uses = uses or (command,)
     missing = [u for u in uses if not jit.is_warm(u)]
     _cache_note(quiet, jit)
+    if helper and "identify" in missing:
+        from .stages import precompile
+
+        precompile.start()
     if not quiet and missing:
         print(f"{command}: compiling the numeric kernels once (about {sum(COMPILE_SECONDS[u] for u in missing)} s on two "
               "cores); later runs load them in a fraction of a second (`rocketid warm` compiles them ahead)",
               file=sys.stderr, flush=True)
-    yield
+    try:
+        yield
+    finally:
+        if helper and "identify" in missing:
+            precompile.stop()  # a command that ended before its first filter pass leaves no process behind
     if missing:
         jit.mark_warm(*missing)
 
@@ -232,7 +243,7 @@ def identify(
         from .progress import Progress
         from .stages import identify as stage
 
-        with _kernels(quiet, "identify"), Progress("identify", quiet) as progress:
+        with _kernels(quiet, "identify", helper=True), Progress("identify", quiet) as progress:
             result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth,
                                causal=causal)
         _identify_summary(quiet, result, output)
@@ -383,7 +394,7 @@ def run(
         paths = stage.expand(logs) if logs else [stage.sample_log()]
         options = {"model": model, "start": start, "end": end, "tuning_path": tuning, "causal": causal}
         if len(paths) == 1:
-            with _kernels(quiet, "run", ("identify",)), Progress(f"run {paths[0].name}", quiet) as progress:
+            with _kernels(quiet, "run", ("identify",), helper=True), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
             _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet", smoothed=False)
             _apogee_summary(quiet, line["apogee"])
@@ -637,7 +648,7 @@ def warm(
         _cache_note(quiet, jit)
         was = all(jit.is_warm(c) for c in stage.COMMANDS)
         _say(quiet, "warm: " + ("the cache already holds the kernels; loading them" if was else
-                                f"compiling the numeric kernels (about {sum(COMPILE_SECONDS.values())} s on two cores)"))
+                                f"compiling the numeric kernels (about {WARM_SECONDS} s on two cores)"))
         t0 = time.monotonic()
         built = stage.warm()
         jit.mark_warm(*stage.COMMANDS)

@@ -26,6 +26,7 @@ from ..core.rules import (COMPARE_AFTER, DELAY_SIGNIFICANT, FAST_ELEVATOR_ALPHA_
                           WHITENESS_MIN_LAGS, WHITENESS_SPAN)
 from ..core.stats import chi2_quantile, ljung_box
 from ..errors import WorkFailed
+from . import precompile
 from .idplan import FIRST_PASS, REMOVED, Bias
 
 
@@ -234,6 +235,7 @@ def compare(plan, progress=None) -> tuple[Outcome, Comparison]:
 
 
 def _filter(plan, layout, x0, sig0, q, Z, keep_covariance, progress):
+    precompile.wait()  # a first run's second process, compiling the loop's kernels (no-op otherwise)
     result = ukf_filter.run(layout, plan.airframe, plan.t, Z, list(plan.channels), plan.elevator, plan.mass, x0,
                             np.diag(sig0**2), np.diag(np.square(q)), plan.R_diag, plan.settings, progress,
                             keep_covariance=keep_covariance, manoeuvre=plan.moved,

@@ -249,3 +249,39 @@ def test_without_a_c_compiler_warm_says_so_and_identify_runs_on_numbas_cache(tmp
                          text=True, env=env)
     assert ran.returncode == 0, ran.stderr
     assert ran.stdout.split() == ["False", "True"], ran.stdout
+
+
+# The kernels a first run's second process compiles, and a check that the filter's loop then
+# loads every one of them from the cache instead of compiling it again.
+HELPER_SHARE = "from rocketid_cli.stages import precompile\nprecompile.child()\nprecompile._own_share()\n"
+LOOP_PROBE = ("import sys\n"
+              "from rocketid_cli.core import adaptive, idmodels, ukf\n"
+              "from rocketid_cli.stages import identify\n"
+              "identify.run(sys.argv[1], sys.argv[2])\n"
+              "for k in (ukf.cholesky_repair_k, ukf.sigma_points_k, idmodels.propagate_points, ukf.unscented_transform_k,\n"
+              "          adaptive.noise_var, idmodels.measure_points, ukf.update_k, adaptive.watch_ceiling):\n"
+              "    print(k.__name__, sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()))\n")
+
+
+def test_a_first_runs_second_process_compiles_what_the_filter_loop_then_loads(tmp_path):
+    env = _env(ROCKETID_CACHE_DIR=tmp_path / "cache", ROCKETID_JIT="1")
+    tel = tmp_path / "f.parquet"
+    made = subprocess.run([sys.executable, "-m", "rocketid_cli", "simulate", "--seed", "5", "-o", str(tel), "-q"],
+                          capture_output=True, text=True, env=_env())
+    assert made.returncode == 0, made.stderr
+    share = subprocess.run([sys.executable, "-c", HELPER_SHARE], capture_output=True, text=True, env=env)
+    assert share.returncode == 0, share.stderr
+    loop = subprocess.run([sys.executable, "-c", LOOP_PROBE, str(tel), str(tmp_path / "id.parquet")], capture_output=True,
+                          text=True, env=env)
+    assert loop.returncode == 0, loop.stderr
+    counts = {name: (int(hits), int(misses)) for name, hits, misses in (ln.split() for ln in loop.stdout.splitlines())}
+    assert len(counts) == 8
+    assert all(hits >= 1 and misses == 0 for hits, misses in counts.values()), counts
+    # The loop built on kernels from the second process computes what one compiled in one go does.
+    from rocketid_cli.stages import identify
+
+    identify.run(tel, tmp_path / "ref.parquet")
+    a, b = pq.read_table(tmp_path / "id.parquet"), pq.read_table(tmp_path / "ref.parquet")
+    for name in a.column_names:
+        x, y = a[name].to_numpy(), b[name].to_numpy()
+        assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name

@@ -243,7 +243,7 @@ def identify(
         from .progress import Progress
         from .stages import identify as stage
 
-        with _kernels(quiet, "identify", helper=True), Progress("identify", quiet) as progress:
+        with _kernels(quiet, "identify", helper=not causal), Progress("identify", quiet) as progress:
             result = stage.run(telemetry, output, vehicle, model, start, end, estimate_bias, tuning, progress=progress, smooth=smooth,
                                causal=causal)
         _identify_summary(quiet, result, output)
@@ -394,7 +394,7 @@ def run(
         paths = stage.expand(logs) if logs else [stage.sample_log()]
         options = {"model": model, "start": start, "end": end, "tuning_path": tuning, "causal": causal}
         if len(paths) == 1:
-            with _kernels(quiet, "run", ("identify",), helper=True), Progress(f"run {paths[0].name}", quiet) as progress:
+            with _kernels(quiet, "run", ("identify",), helper=not causal), Progress(f"run {paths[0].name}", quiet) as progress:
                 line = stage.run_one(paths[0], out_dir, map_file, vehicle, progress, options)
             _identify_summary(quiet, line["identify"], Path(out_dir) / "identification.parquet", smoothed=False)
             _apogee_summary(quiet, line["apogee"])

@@ -76,15 +76,8 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
     alt = _boost_paths(dts, stages, x, float(site_altitude), np.inf if rail_length is None else float(rail_length),
                        rail_length is None)
     ok = np.isfinite(h) & fit
-    tq, hq = ts[ok], h[ok]
-    costs = np.empty((BOOST_LAGS.size, gammas.size))
-    for k, tau in enumerate(BOOST_LAGS):
-        q = tq - tau  # the barometer reads the altitude tau ago
-        j = np.clip(np.searchsorted(grid, q, side="right") - 1, 0, grid.size - 2)
-        w = np.clip((q - grid[j]) / (grid[j + 1] - grid[j]), 0.0, 1.0)[:, None]
-        model = alt[j] * (1 - w) + alt[j + 1] * w
-        model[q < grid[0]] = h0
-        costs[k] = np.mean((model - hq[:, None]) ** 2, axis=0)
+    tq, hq = np.ascontiguousarray(ts[ok]), np.ascontiguousarray(h[ok])
+    costs = _boost_costs(grid, alt, tq, hq, BOOST_LAGS, h0)
     k, c = np.unravel_index(int(np.argmin(costs)), costs.shape)
     step = float(BOOST_LAGS[1] - BOOST_LAGS[0])
     tau = float(BOOST_LAGS[k])
@@ -96,6 +89,38 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
     if x[1, c] <= BOOST_MIN_SPEED:
         return None
     return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step)
+
+
+@kernel
+def _boost_costs(grid, alt, tq, hq, lags, h0):
+    """Return the mean squared misfit (lags, candidates) of each candidate's altitudes ``alt``
+    (at the times ``grid``, interpolated linearly) against the barometer's readings ``hq`` at
+    ``tq``, read each lag of ``lags`` s late (before the grid's start, the pad's ``h0``).
+    Summed reading by reading in order, as numpy's mean over the first axis sums."""
+    n_lags, n_cand, n = lags.size, alt.shape[1], tq.size
+    costs = np.empty((n_lags, n_cand))
+    acc = np.empty(n_cand)
+    for k in range(n_lags):
+        for c in range(n_cand):
+            acc[c] = 0.0
+        for i in range(n):
+            q = tq[i] - lags[k]  # the barometer reads the altitude lags[k] ago
+            lo, hi = 0, grid.size  # searchsorted, side "right": the first grid time after q
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if grid[mid] <= q:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            j = min(max(lo - 1, 0), grid.size - 2)
+            w = min(max((q - grid[j]) / (grid[j + 1] - grid[j]), 0.0), 1.0)
+            for c in range(n_cand):
+                model = h0 if q < grid[0] else alt[j, c] * (1 - w) + alt[j + 1, c] * w
+                d = model - hq[i]
+                acc[c] += d * d
+        for c in range(n_cand):
+            costs[k, c] = acc[c] / n
+    return costs
 
 
 @kernel(inline=True)

@@ -5,8 +5,9 @@ compiles the kernels the filter's step loop calls (the model over the sigma poin
 unscented transform and its factorisation, the adaptive noise's watch) into the cache, while
 the command itself compiles what comes before the filter (the boost fit, the screens, the
 tables). Before its first filter pass the command compiles the measurement update, waits for
-the second process (:func:`wait`), and then compiles the loop, which loads those kernels from the cache
-instead of compiling them in turn (docs/speed.md, "Compiling, once per machine and version").
+the second process (:func:`wait`), and then compiles the loop, which loads those kernels from
+the cache instead of compiling them in turn (docs/speed.md, "Compiling, once per machine and
+version").
 
 The kernels are compiled here by calling them on a tiny problem made with the filter's own
 set-up, so they get the argument types the loop calls them with. A kernel whose types drift

@@ -211,17 +211,18 @@ def _njit(fn, inline):
 # numba up, compiles or loads every kernel as before (:func:`use_jit`) and goes on there.
 
 AOT_MODULE = "rocketid_aot"
-AOT_MANIFEST = "aot.json"
 _KERNELS: list = []  # every Kernel made, for use_jit
 _JIT_ONLY = False  # use_jit has run: every kernel is numba's from then on
 _SWITCH = threading.Lock()
 
 
 def aot_paths(folder: Path) -> tuple[Path, Path]:
-    """The start-up module's file and its manifest in the cache folder ``folder``."""
+    """The start-up module's file and its manifest in the cache folder ``folder``, both named
+    for this Python (its extension suffix), which may share the folder with another."""
     from importlib.machinery import EXTENSION_SUFFIXES
 
-    return folder / f"{AOT_MODULE}{EXTENSION_SUFFIXES[0]}", folder / AOT_MANIFEST
+    library = folder / f"{AOT_MODULE}{EXTENSION_SUFFIXES[0]}"
+    return library, library.with_suffix(".json")
 
 
 def _load_aot():
@@ -307,14 +308,15 @@ class Kernel:
         self.__doc__ = fn.__doc__
         self._exports = _AOT[1].get(kernel_key(fn), []) if _AOT is not None else []
 
-    def __call__(self, *args):
-        for function, specs in self._exports:
-            flat = flat_arguments(specs, args)
-            if flat is not None:
-                return function(*flat)
+    def __call__(self, *args, **kwargs):
+        if not kwargs:
+            for function, specs in self._exports:
+                flat = flat_arguments(specs, args)
+                if flat is not None:
+                    return function(*flat)
         if self.dispatcher is None:
             use_jit()
-        return self.dispatcher(*args)
+        return self.dispatcher(*args, **kwargs)
 
     def __repr__(self):
         return f"<rocketid kernel {kernel_key(self.py_func)}>"

@@ -187,7 +187,7 @@ def _cache_without_markers(tmp_path) -> Path:
     cache = tmp_path / "cache"
     if jit.CACHE_DIR is not None and jit.CACHE_DIR.is_dir():
         shutil.copytree(jit.CACHE_DIR, cache / jit.DIGEST,
-                        ignore=shutil.ignore_patterns("complete-*", f"{jit.AOT_MODULE}*", jit.AOT_MANIFEST))
+                        ignore=shutil.ignore_patterns("complete-*", f"{jit.AOT_MODULE}*"))
     return cache
 
 

@@ -24,10 +24,11 @@ def noise_var(carry, noise, j):
 
 
 @kernel(inline=True)
-def adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
+def adapted_update(x, P, zbar, Cz, Pxz, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra, gating):
     """The measurement update with the noise adapted to the readings taken (diagonal R), given
     the update (xu, Pu) already made with the noise before this step, its innovations y and
-    their covariance S. Return (x, P).
+    their covariance S, and what that update took from the sigma points
+    (:func:`.ukf.update_terms_k`: they do not change with R). Return (x, P).
 
     Variational Bayes (Särkkä and Nummenmaa 2009; the default): each channel read gains half a
     sample of shape, and its scale takes half the posterior residual squared plus half the
@@ -44,7 +45,7 @@ def adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, 
     (``extra`` (m,) > 0, its added variance) keeps that weight, and teaches the noise at most a
     reading at the gate would (``gating`` sigmas): a spike barely moves the noise, a channel
     that stays out raises it step by step. Then :func:`watch_ceiling`. (One call of the update
-    for both methods: each call site of ``ukf.update_k`` costs a second of compiling.)"""
+    for both methods: each call site of ``ukf.update_with_k`` costs a second of compiling.)"""
     n_sel = idx.size
     matching = cfg.adapt_matching
     beta_prior = np.empty(n_sel)
@@ -82,7 +83,7 @@ def adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, 
                     r2 = min(r2, gating**2 * (C[a, a] + noise_var(carry, noise, j)))
                 carry.vb_beta[j] = beta_prior[a] + 0.5 * r2 + 0.5 * max(spread, 0.0)
                 R[a, a] = noise_var(carry, noise, j) + extra[j]
-        xu, Pu, y, S, _q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+        xu, Pu, y, S, _q = ukf.update_with_k(x, P, zbar, Cz, Pxz, z, R)
     watch_ceiling(idx, k, t, noise, cfg, carry, out)
     return xu, Pu
 

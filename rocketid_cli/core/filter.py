@@ -413,7 +413,8 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
         for a in range(n_sel):
             z[a] = Z[k, idx[a]]
             R[a, a] = noise_var(carry, noise, idx[a]) + extra[idx[a]]
-        xu, Pu, y, S, q = ukf.update_k(x, P, sigmas, zs, z, R, noise.wm, noise.wc)
+        zbar, Cz, Pxz = ukf.update_terms_k(x, sigmas, zs, noise.wm, noise.wc)
+        xu, Pu, y, S, q = ukf.update_with_k(x, P, zbar, Cz, Pxz, z, R)
         n_out = 0
         n_weigh = 0
         if gating > 0.0:
@@ -440,7 +441,7 @@ def gated_update_k(k, readings, reads, model, noise, cfg, carry, out):
                 out.innov_std[k, idx[a]] = np.sqrt(S[a, a])
             out.nis[k] = q / n_sel
             if cfg.adapt_time > 0.0:
-                xu, Pu = adapted_update(x, P, sigmas, zs, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
+                xu, Pu = adapted_update(x, P, zbar, Cz, Pxz, z, idx, xu, Pu, y, S, R, k, t, noise, cfg, carry, out, extra,
                                         gating)
             _assign(x, P, xu, Pu)
             done = True

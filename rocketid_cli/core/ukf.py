@@ -199,13 +199,16 @@ def cross_covariance_k(a, a_mean, b, b_mean, wc):
     n_points, p = a.shape
     q = b.shape[1]
     da = np.empty(p)
+    db = np.empty(q)
     out = np.zeros((p, q))
     for i in range(n_points):
         for r in range(p):
             da[r] = wc[i] * (a[i, r] - a_mean[r])
+        for s in range(q):
+            db[s] = b[i, s] - b_mean[s]
         for r in range(p):
             for s in range(q):
-                out[r, s] += da[r] * (b[i, s] - b_mean[s])
+                out[r, s] += da[r] * db[s]
     return out
 
 
@@ -257,8 +260,23 @@ def solve_k(A, B):
 def update_k(xp, Pp, sigmas, zs, z, R, wm, wc):
     """Measurement update from sigma points ``sigmas`` drawn from (xp, Pp) and their
     predicted readings ``zs``: return (x, P, innovation y, its covariance S, yᵀ S⁻¹ y)."""
-    zbar, S = unscented_transform_k(zs, wm, wc, R)
-    Pxz = cross_covariance_k(sigmas, xp, zs, zbar, wc)
+    zbar, C, Pxz = update_terms_k(xp, sigmas, zs, wm, wc)
+    return update_with_k(xp, Pp, zbar, C, Pxz, z, R)
+
+
+@kernel
+def update_terms_k(xp, sigmas, zs, wm, wc):
+    """What the measurement update takes from the sigma points, whatever the noise: the
+    predicted reading's mean, its covariance without the noise, and the cross covariance
+    (so that an update repeated with another R reuses them)."""
+    zbar = weighted_mean_k(zs, wm)
+    return zbar, cross_covariance_k(zs, zbar, zs, zbar, wc), cross_covariance_k(sigmas, xp, zs, zbar, wc)
+
+
+@kernel
+def update_with_k(xp, Pp, zbar, C, Pxz, z, R):
+    """:func:`update_k` from :func:`update_terms_k`'s (zbar, C, Pxz) and the noise R."""
+    S = C + R
     n, m = Pxz.shape
     y = np.empty(m)
     rhs = np.empty((m, n + 1))

@@ -70,7 +70,8 @@ def child() -> None:
 
 
 def _own_share() -> None:
-    """The command's share while the second process works: the measurement update."""
+    """The command's share while the second process works: the measurement update (its two
+    kernels, :func:`..core.ukf.update_terms_k` and ``update_with_k``, through ``update_k``)."""
     cfg, noise, carry, model, reads, out = _problem()
     m = len(_CHANNELS)
     sigmas = _points(cfg, carry)

@@ -251,7 +251,7 @@ def test_without_a_c_compiler_warm_says_so_and_identify_runs_on_numbas_cache(tmp
     assert ran.stdout.split() == ["False", "True"], ran.stdout
 
 
-# The kernels a first run's second process compiles, and a check that the filter's loop then
+# The kernels a first run's second process (and the command, before waiting) compile, and a check that the filter's loop then
 # loads every one of them from the cache instead of compiling it again.
 HELPER_SHARE = "from rocketid_cli.stages import precompile\nprecompile.child()\nprecompile._own_share()\n"
 LOOP_PROBE = ("import sys\n"
@@ -259,7 +259,8 @@ LOOP_PROBE = ("import sys\n"
               "from rocketid_cli.stages import identify\n"
               "identify.run(sys.argv[1], sys.argv[2])\n"
               "for k in (ukf.cholesky_repair_k, ukf.sigma_points_k, idmodels.propagate_points, ukf.unscented_transform_k,\n"
-              "          adaptive.noise_var, idmodels.measure_points, ukf.update_k, adaptive.watch_ceiling):\n"
+              "          adaptive.noise_var, idmodels.measure_points, ukf.update_terms_k, ukf.update_with_k,\n"
+              "          adaptive.watch_ceiling):\n"
               "    print(k.__name__, sum(k.stats.cache_hits.values()), sum(k.stats.cache_misses.values()))\n")
 
 
@@ -275,7 +276,7 @@ def test_a_first_runs_second_process_compiles_what_the_filter_loop_then_loads(tm
                           text=True, env=env)
     assert loop.returncode == 0, loop.stderr
     counts = {name: (int(hits), int(misses)) for name, hits, misses in (ln.split() for ln in loop.stdout.splitlines())}
-    assert len(counts) == 8
+    assert len(counts) == 9
     assert all(hits >= 1 and misses == 0 for hits, misses in counts.values()), counts
     # The loop built on kernels from the second process computes what one compiled in one go does.
     from rocketid_cli.stages import identify

@@ -142,8 +142,10 @@ def build(folder: Path) -> str:
         shutil.move(str(built), library.with_suffix(".tmp"))
         os.replace(library.with_suffix(".tmp"), library)
     tmp = manifest.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"digest": jit.DIGEST, "numba": jit.NUMBA_VERSION, "python": sys.version.split()[0],
-                               "exports": exports}, indent=1))
+    import numpy as np
+
+    tmp.write_text(json.dumps({"digest": jit.DIGEST, "numba": jit.NUMBA_VERSION, "numpy": np.__version__,
+                               "python": sys.version.split()[0], "exports": exports}, indent=1))
     os.replace(tmp, manifest)
     return f"identify's kernels compiled ahead of time into {library.name} ({len(exports)} exports)"
 

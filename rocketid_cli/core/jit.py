@@ -234,7 +234,8 @@ def _load_aot():
     library, manifest = aot_paths(CACHE_DIR)
     try:
         spec = json.loads(manifest.read_text())
-        if spec.get("digest") != DIGEST or not library.is_file():
+        # built from these sources with this numba (the digest), against this numpy (its C API)
+        if spec.get("digest") != DIGEST or spec.get("numpy") != np.__version__ or not library.is_file():
             return None
         from importlib.machinery import ExtensionFileLoader
         from importlib.util import module_from_spec, spec_from_file_location

@@ -222,6 +222,14 @@ def test_warm_fills_the_cache_marks_it_and_builds_the_start_up_module(tmp_path):
     for name in a.column_names:
         x, y = a[name].to_numpy(), b[name].to_numpy()
         assert np.array_equal(x, y, equal_nan=x.dtype.kind == "f"), name
+    # A module built against another numpy is not loaded (its C calls would not match).
+    text = manifest.read_text()
+    manifest.write_text(text.replace(f'"numpy": "{np.__version__}"', '"numpy": "0.0"'))
+    other = subprocess.run([sys.executable, "-c", AOT_PROBE, str(tel), str(tmp_path / "other.parquet")],
+                           capture_output=True, text=True, env=env)
+    manifest.write_text(text)
+    assert other.returncode == 0, other.stderr
+    assert other.stdout.split() == ["False", "True"], other.stdout
     # Arguments the module was not built for go to numba, and give the right answer.
     strided = subprocess.run([sys.executable, "-c", STRIDED_PROBE], capture_output=True, text=True, env=env)
     assert strided.returncode == 0, strided.stderr

@@ -25,6 +25,8 @@ import warnings
 from importlib import import_module
 from pathlib import Path
 
+import numpy as np
+
 from . import jit
 
 # The kernels identify calls from Python (the others are compiled into these). Any other call
@@ -137,13 +139,14 @@ def build(folder: Path) -> str:
                 _quietly(cc.compile)
         except Exception as exc:  # noqa: BLE001 -- the C compiler failed, a pycc change: identify runs on numba's cache
             return _not_built(exc)
-        built = next(Path(d).glob(f"{jit.AOT_MODULE}*"))
+        built = Path(d) / library.name
+        if not built.is_file():  # pycc named it otherwise: this Python would not import it by that name
+            return _not_built(FileNotFoundError(f"pycc wrote {', '.join(q.name for q in Path(d).iterdir()) or 'nothing'}"))
         manifest.unlink(missing_ok=True)  # the manifest marks a complete module: gone first, written last
-        shutil.move(str(built), library.with_suffix(".tmp"))
-        os.replace(library.with_suffix(".tmp"), library)
-    tmp = manifest.with_suffix(".tmp")
-    import numpy as np
-
+        staged = library.with_name(library.name + ".tmp")
+        shutil.move(str(built), staged)
+        os.replace(staged, library)
+    tmp = manifest.with_name(manifest.name + ".tmp")
     tmp.write_text(json.dumps({"digest": jit.DIGEST, "numba": jit.NUMBA_VERSION, "numpy": np.__version__,
                                "python": sys.version.split()[0], "exports": exports}, indent=1))
     os.replace(tmp, manifest)

@@ -74,11 +74,11 @@ def _root(
     """
 
 
-# s to compile each command's kernels once on a two-core machine (identify into an empty cache:
-# 18.8 s, most of it the filter's step loop; rocketid warm, the simulator's at the same time on
-# the second core: 17.8 s; docs/speed.md)
-COMPILE_SECONDS = {"identify": 15, "simulate": 5}  # a first run's compile on two idle cores (docs/speed.md)
-WARM_SECONDS = 25  # rocketid warm into an empty cache, the start-up module included
+# s to compile each command's kernels once on a two-core machine (identify into an empty cache,
+# its second process compiling the filter loop's kernels meanwhile: 14.0-14.3 s; rocketid warm,
+# the start-up module included: 23.9-24.1 s; docs/speed.md)
+COMPILE_SECONDS = {"identify": 15, "simulate": 5}
+WARM_SECONDS = 25
 
 
 def _cache_note(quiet: bool, jit) -> None:

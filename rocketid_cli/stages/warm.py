@@ -4,8 +4,10 @@ First the causal mode's short made-up stream (:func:`.causal.preload`: the filte
 kernels) and, at the same time where the cache is a folder, a child process flying a short
 simulated flight into a temporary folder (the simulator's): two cores at once. Then identify
 on that flight with the full model, the drag model and the altitude alone (every
-model's and the elevator's kernels, most of them loaded from the cache by now). Nothing is
-written outside the temporary folder, except the cache itself.
+model's and the elevator's kernels, most of them loaded from the cache by now). Last, the
+kernels identify calls from Python are compiled ahead of time into the start-up module in the
+cache (:mod:`..core.aot`). Nothing is written outside the temporary folder, except the cache
+itself.
 """
 
 from __future__ import annotations

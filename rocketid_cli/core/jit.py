@@ -24,10 +24,10 @@ writable folder at all, they compile in memory for the run. :data:`CACHE_NOTE` s
 for the shell to print once; :func:`is_warm` and :func:`mark_warm` keep a marker, per
 command, of a cache that holds the kernels it uses.
 
-numba itself is imported only when a kernel is first needed. ``rocketid warm`` also builds a
-start-up module in the cache folder (:mod:`.aot`): the kernels identify calls from Python,
-compiled ahead of time. Where it is there, a process runs those kernels from it without
-importing numba, which with its compiler's set-up is 0.35-0.5 s of a short command; any
+``rocketid warm`` also builds a start-up module in the cache folder (:mod:`.aot`): the
+kernels identify calls from Python, compiled ahead of time. Where it is there, numba is not
+imported with the core, and a process runs those kernels from the module without importing
+numba at all, which with its compiler's set-up is 0.35-0.5 s of a short command; any
 other call sets numba up as above (:class:`Kernel`, :func:`use_jit`). ``ROCKETID_JIT=1``
 or ``NUMBA_DISABLE_JIT=1`` leaves the module unused.
 """

@@ -49,37 +49,31 @@ def _points(cfg, carry):
     return ukf.sigma_points_k(carry.x, L)
 
 
-def _model(sigmas, model, reads, measure=True):
-    args = (0.0, 10.0, model.n_dyn, model.slots, model.drag_model, model.area, model.length, model.inertia, model.site,
-            model.dtemp)
-    moved = idmodels.propagate_points(sigmas, 0.05, 1, *args)
-    if not measure:
-        return moved
-    return idmodels.measure_points(sigmas, reads.state, reads.bias, reads.delay, *args)
-
-
 def child() -> None:
     """The second process's share: the loop's kernels but the update."""
     cfg, noise, carry, model, reads, out = _problem()
     sigmas = _points(cfg, carry)
-    moved = _model(sigmas, model, reads, measure=False)
+    args = (0.0, 10.0, model.n_dyn, model.slots, model.drag_model, model.area, model.length, model.inertia, model.site,
+            model.dtemp)
+    moved = idmodels.propagate_points(sigmas, 0.05, 1, *args)
     ukf.unscented_transform_k(moved, noise.wm, noise.wc, noise.Q_rate * 0.05)
     adaptive.noise_var(carry, noise, 0)
-    _model(sigmas, model, reads)
+    idmodels.measure_points(sigmas, reads.state, reads.bias, reads.delay, *args)
     adaptive.watch_ceiling(np.arange(len(_CHANNELS), dtype=np.int64), 1, np.array([0.0, 0.05]), noise, cfg, carry, out)
 
 
 def _own_share() -> None:
     """The command's share while the second process works: the measurement update (its two
-    kernels, :func:`..core.ukf.update_terms_k` and ``update_with_k``, through ``update_k``)."""
-    cfg, noise, carry, model, reads, out = _problem()
-    m = len(_CHANNELS)
-    sigmas = _points(cfg, carry)
-    zs = _model(sigmas, model, reads)
+    kernels, :func:`..core.ukf.update_terms_k` and ``update_with_k``, through ``update_k``),
+    on sigma points and readings of the loop's types made here, so that none of the second
+    process's kernels is compiled twice."""
+    _, noise, carry, _, _, _ = _problem()
+    n, m = carry.x.size, len(_CHANNELS)
+    sigmas, zs = np.zeros((2 * n + 1, n)), np.zeros((2 * n + 1, m))
     ukf.update_k(carry.x, carry.P, sigmas, zs, np.zeros(m), np.eye(m), noise.wm, noise.wc)
 
 
-_HELPER = None  # (the second process, the command's share) until the first filter pass
+_HELPER = None  # the second process, until the first filter pass waits for it
 
 
 def start() -> None:

@@ -99,7 +99,8 @@ def _kernels(quiet: bool, command: str, uses=None, helper=False):
     uses = uses or (command,)
     missing = [u for u in uses if not jit.is_warm(u)]
     _cache_note(quiet, jit)
-    if helper and "identify" in missing:
+    helping = helper and "identify" in missing
+    if helping:
         from .stages import precompile
 
         precompile.start()
@@ -110,7 +111,7 @@ def _kernels(quiet: bool, command: str, uses=None, helper=False):
     try:
         yield
     finally:
-        if helper and "identify" in missing:
+        if helping:
             precompile.stop()  # a command that ended before its first filter pass leaves no process behind
     if missing:
         jit.mark_warm(*missing)

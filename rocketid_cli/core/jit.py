@@ -226,8 +226,8 @@ def aot_paths(folder: Path) -> tuple[Path, Path]:
 
 
 def _load_aot():
-    """Return (module, {kernel key: [(function, argument spec), ...]}) from the cache folder,
-    or None where there is none, or it cannot be loaded, or ROCKETID_JIT is set, or
+    """Return the start-up module's exports, {kernel key: [(function, argument spec), ...]},
+    from the cache folder, or None where there is none, or it cannot be loaded, or ROCKETID_JIT is set, or
     NUMBA_DISABLE_JIT (which runs the kernels as plain Python, for debugging)."""
     if CACHE_DIR is None or os.environ.get("ROCKETID_JIT") or os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
         return None
@@ -246,7 +246,7 @@ def _load_aot():
         table = {}
         for export in spec["exports"]:
             table.setdefault(export["kernel"], []).append((getattr(module, export["name"]), export["args"]))
-        return module, table
+        return table
     except (OSError, ValueError, KeyError, ImportError, AttributeError):
         return None
 
@@ -307,7 +307,7 @@ class Kernel:
         self.py_func, self._inline, self.dispatcher = fn, inline, None
         self.__name__, self.__qualname__, self.__module__ = fn.__name__, fn.__qualname__, fn.__module__
         self.__doc__ = fn.__doc__
-        self._exports = _AOT[1].get(kernel_key(fn), []) if _AOT is not None else []
+        self._exports = _AOT.get(kernel_key(fn), []) if _AOT is not None else []
 
     def __call__(self, *args, **kwargs):
         if not kwargs:

@@ -12,7 +12,14 @@ with the reason, instead of written.
   (the dynamic pressure over GUARD_Q_FRACTION of the peak): with no lift, gravity only turns
   a climbing path down (dγ/dt = -g cos γ / V), so a path that passes 90 degrees was turned by
   the readings, where the barometer's climb asks more speed than the accelerometer (or the
-  start) gives. Where only the unloaded rows near the apogee follow, it is a warning.
+  start) gives. Where only the unloaded rows near the apogee follow, it is a warning;
+- a coefficient of a sign no finned, statically stable rocket has (SIGNS): cl_alpha <= 0,
+  cd_alpha2 < 0, and where the static margin is positive (the prior's cm_alpha, from the
+  vehicle's table or the generic finned rocket's, is negative) cm_alpha >= 0 or cm_q >= 0.
+  Where the parameter is poorly identified (relative sigma over SIGN_WITHHOLD) it is withheld
+  from the result (flagged ``withheld`` in the metadata's parameters, and warned of) instead:
+  the flight did not carry it, and the rest stands. A loaded row with cd at or under zero is
+  refused, whatever the share of such rows.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ def check(plan, result, quanta=None) -> None:
                          f"({plan.t[-1]:.2f} s), {'at or under zero' if cd0['value'] <= 0 else f'above {CD_MAX:g}'}: the end of "
                          "the window does not carry the drag (too slow, or the channels disagree there); end it earlier "
                          "with --end; no output written", file=plan.source)
+    _check_signs(plan, result)
     _check_climb(plan, cols)
     if meta["model"] == "drag":
         _check_vertical(plan, result)
@@ -56,6 +64,41 @@ def check(plan, result, quanta=None) -> None:
                              f"a sensor of its class shows: the channel's offset, unit or sign is wrong, or the model does not "
                              f"fit this flight and the bias took up the difference{hint}; no output written (if the offset is "
                              f"real, give it in the column map's offset)", file=plan.source)
+
+
+# parameter: (the sign it must have, +1 or -1; whether zero is allowed; why), for a finned rocket
+SIGNS = {
+    "cl_alpha": (1, False, "a rocket with fins has a positive lift slope"),
+    "cl_alpha_star": (1, False, "a rocket with fins has a positive lift slope"),
+    "cd_alpha2": (1, True, "the drag grows with the angle of attack"),
+    "cm_alpha": (-1, False, "a rocket with a positive static margin has a restoring moment"),
+    "cm_q": (-1, False, "the pitch damping opposes the pitch rate"),
+}
+SIGN_WITHHOLD = 0.5  # a wrong-signed parameter with a relative sigma over this is withheld, not refused
+
+
+def _check_signs(plan, result):
+    """Refuse, or withhold where poorly identified, a coefficient of the wrong sign (SIGNS)."""
+    meta = result.metadata
+    priors = (meta.get("tuning") or {}).get("priors") or {}
+    stable = priors.get("cm_alpha", {}).get("value", -1.0) < 0.0
+    for name, (sign, zero_ok, why) in SIGNS.items():
+        est = meta["parameters"].get(name)
+        if est is None or (name in ("cm_alpha", "cm_q") and not stable):
+            continue
+        v = est["value"]
+        if (sign * v > 0.0) or (zero_ok and v == 0.0):
+            continue
+        rel = abs(est["std"] / v) if v != 0.0 else np.inf
+        if rel > SIGN_WITHHOLD:
+            est["withheld"] = f"{why}, and the estimate {v:.3g} ± {est['std']:.2g} has the wrong sign"
+            result.warnings.append(f"{name} is withheld from the result: it came out {v:.3g} ± {est['std']:.2g} "
+                                   f"(relative sigma {100 * rel:.0f} %), of the wrong sign ({why}); the flight does not "
+                                   "carry it")
+            continue
+        raise WorkFailed(f"{name} came out {v:.3g} ± {est['std']:.2g} (relative sigma {100 * rel:.0f} %), of the wrong sign: "
+                         f"{why}; the readings or the model do not fit this flight (check the channels' signs and the "
+                         "window, or choose --model drag); no output written", file=plan.source)
 
 
 def quantum(y) -> float:
@@ -78,7 +121,7 @@ def _check_drag(plan, cols):
     med = float(np.median(cd[strong]))
     bad = strong & ((cd <= 0.0) | (cd > CD_MAX))
     share = float(bad.sum() / strong.sum())  # of the loaded rows, as the message says
-    if med <= 0.0 or med > CD_MAX or share > GUARD_BAD_FRACTION:
+    if med <= 0.0 or med > CD_MAX or share > GUARD_BAD_FRACTION or (strong & (cd <= 0.0)).any():
         k = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.flatnonzero(strong)[0])
         what = "at or under zero, which is no drag at all" if cd[k] <= 0.0 else f"above {CD_MAX:g}, more than any rocket's"
         if "accel_x" in plan.channels:

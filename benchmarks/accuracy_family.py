@@ -16,6 +16,9 @@ error, the re-flown apogee's error, all in %), then the outcome counts (right, o
 wrong, refused rightly, refused wrongly, crashed) and every refusal's message. The targets
 are printed beside the figures. The baseline has no refusal: a diverged baseline counts as
 "diverged".
+
+`--rocketid DIR` runs the rocketid_cli package in DIR (a git worktree of another version) on
+the same flights, with the same generator and baseline: the before and after of a change.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ OUTCOMES = ("right", "off", "wrong", "refused-rightly", "refused-wrongly", "cras
 TARGET_P90 = {"subsonic": 2.0, "transonic": 4.0, "supersonic": 4.0, "two-stage": 4.0, "altitude-only": 4.0, "guided": 2.0}
 
 
-def one_flight(seed: int, baseline: bool = True) -> dict:
+def one_flight(seed: int, baseline: bool = True, package: str | None = None) -> dict:
     """Draw, run and score one flight (in a worker process)."""
     if str(ROOT) not in sys.path:
         sys.path.insert(0, str(ROOT))
@@ -45,11 +48,12 @@ def one_flight(seed: int, baseline: bool = True) -> dict:
     flight = flightgen.draw(seed)
     row = {"seed": seed, "class": flight.cls, "vendor": flight.vendor, "rate": flight.facts["rate"],
            "peak_mach": flight.facts["peak_mach"], "apogee_m": flight.facts["apogee"], "faults": flight.facts["faults"],
+           "mass": flight.facts["mass"], "launch_given": flight.facts["launch_given"], "table_given": flight.facts["table_given"],
            "warm": flight.facts["warm"], "told_temperature": flight.facts["told_temperature"],
            "carries": family.carries(flight), "floor": family.floor(flight)}
     with tempfile.TemporaryDirectory() as d:
         t1 = time.perf_counter()
-        run = family.run_rocketid(flight, Path(d))
+        run = family.run_rocketid(flight, Path(d), package=package)
         row["rocketid"] = family.score_rocketid(flight, run)
         row["rocketid"]["seconds"] = time.perf_counter() - t1
     if baseline:
@@ -111,6 +115,8 @@ def report(rows: list[dict], out=print) -> None:
         bwrong = sum(1 for r in rows if "baseline" in r and not r["baseline"].get("diverged")
                      and (r["baseline"].get("cd_median") is None or r["baseline"]["cd_median"] > family.WRONG))
         out(f"baseline: {div} diverged, {bwrong} with a drag median error over {family.WRONG:g} %")
+    burning = [r["seed"] for r in rows if r["rocketid"].get("window_in_burn")]
+    out(f"windows that start in a burn or span a staging: {len(burning)}" + (f" (seeds {burning})" if burning else ""))
     refused = [r for r in rows if r["rocketid"]["exit"] != 0]
     if refused:
         out("")
@@ -138,6 +144,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None)
     ap.add_argument("--json", type=Path, default=None, help="write every flight's row here, one JSON line a flight, as it ends")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--rocketid", default=None, help="a folder holding another version's rocketid_cli to run (a git worktree)")
     ap.add_argument("--report", type=Path, default=None, help="print the tables from a --json file (a run that stopped early)")
     args = ap.parse_args(argv)
     if args.report is not None:
@@ -148,7 +155,7 @@ def main(argv=None) -> int:
     client, cluster = _client(None, args.workers)
     t0 = time.perf_counter()
     try:
-        futures = [client.submit(one_flight, s, not args.no_baseline, pure=False)
+        futures = [client.submit(one_flight, s, not args.no_baseline, args.rocketid, pure=False)
                    for s in range(args.seed, args.seed + args.flights)]
         from dask.distributed import as_completed
 

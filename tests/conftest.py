@@ -67,3 +67,22 @@ def vendor():
 def excited_flight():
     """The default vehicle with doublets at 50 Hz, seed 2 (the excited sample log's flight)."""
     return simulate(default_vehicle(), seed=2, rate_hz=50.0, excitation=True)
+
+
+# --- markers: `python -m pytest -m "not slow"` runs the quick tests ---------------------------
+
+TESTS = Path(__file__).resolve().parent
+DIRECTORY_MARKS = {"real": ("real", "slow"), "acceptance": ("acceptance", "slow")}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark every test under tests/real/ ``real`` and ``slow``, and under tests/acceptance/
+    ``acceptance`` and ``slow`` (pyproject.toml registers them); a slow module elsewhere
+    carries ``pytestmark = pytest.mark.slow`` of its own."""
+    for item in items:
+        try:
+            part = Path(str(item.path)).resolve().relative_to(TESTS).parts[0]
+        except ValueError:
+            continue
+        for name in DIRECTORY_MARKS.get(part, ()):
+            item.add_marker(getattr(pytest.mark, name))

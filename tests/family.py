@@ -52,9 +52,15 @@ WRONG = 10.0  # a drag median error over this is a wrong answer
 FIGURES = ("cd_median", "cd_p95", "curve", "cl_rms", "apogee")
 
 
-def run_rocketid(flight: flightgen.Flight, folder: Path, timeout: float = 600.0) -> dict:
+def run_rocketid(flight: flightgen.Flight, folder: Path, timeout: float = 600.0, package: str | None = None) -> dict:
     """Write the flight into ``folder`` and run ingest, identify and reconstruct with default
-    settings. Return {"exit", "stage", "stderr", "stdout"} and, on exit 0, the tables' paths."""
+    settings. Return {"exit", "stage", "stderr", "stdout"} and, on exit 0, the tables' paths.
+    ``package``: a folder holding another version's ``rocketid_cli``, to run that one."""
+    import os
+
+    env = None
+    if package is not None:
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(package), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
     folder = Path(folder)
     flightgen.write(flight, folder)
     cmd = [sys.executable, "-m", "rocketid_cli"]
@@ -65,7 +71,8 @@ def run_rocketid(flight: flightgen.Flight, folder: Path, timeout: float = 600.0)
     for stage, args in (("ingest", ingest), ("identify", ["identify", "tel.parquet", "-o", "id.parquet"]),
                         ("reconstruct", ["reconstruct", "tel.parquet", "id.parquet", "-o", "rec.parquet"])):
         try:
-            done = subprocess.run(cmd + args + ["--quiet"], cwd=folder, capture_output=True, text=True, timeout=timeout)
+            done = subprocess.run(cmd + args + ["--quiet"], cwd=folder, capture_output=True, text=True, timeout=timeout,
+                                  env=env)
             code, err, sout = done.returncode, done.stderr, done.stdout
         except subprocess.TimeoutExpired:
             code, err, sout = -9, f"{stage} timed out after {timeout:.0f} s", ""
@@ -134,6 +141,11 @@ def score_rocketid(flight: flightgen.Flight, run: dict) -> dict:
     apo = ((rmeta.get("apogee") or {}).get("identified") or {}).get("altitude")
     res.update(figures(flight, get("time"), get("cd"), get("cd0"), get("cl"), apo))
     res["model"] = meta.get("model")
+    w = meta.get("window") or {}
+    burns = flight.facts["burns"]
+    # the window starts in a burn or spans a staging: a motor burns between its start and end
+    res["window"] = (w.get("start"), w.get("end"))
+    res["window_in_burn"] = bool(w and any(w["start"] < b1 - 0.05 and w["end"] > b0 for b0, b1 in burns))
     reported = {k: v for k, v in (meta.get("parameters") or {}).items() if not v.get("withheld")}
     res["signs"] = wrong_signs({k: v["value"] for k, v in reported.items()})
     res["withheld"] = sorted(set(meta.get("parameters") or {}) - set(reported))
@@ -182,19 +194,24 @@ def carries(flight: flightgen.Flight) -> tuple[bool, str]:
 
 
 def floor(flight: flightgen.Flight) -> float:
-    """The drag error (%) that the sensors' unmodelled errors alone give a method that takes the
-    accelerometer's scale and, where the vehicle file has no site_temperature, the standard
-    atmosphere as given: the accelerometer's scale error (the drag is read as force over the
-    dynamic pressure), or on an altimeter the barometer's standard-atmosphere height against
-    the climb, compounded with the density's error over the loaded coast. Not a floor for a
-    method that estimates those errors from the channels' disagreement."""
+    """The drag error (%) that what the log does not record gives a method that takes the air as
+    still, the accelerometer's scale as exact and, where the vehicle file has no
+    site_temperature, the standard atmosphere as the day's: the dynamic pressure's error from
+    the wind and its gusts (the airspeed squared over the ground speed squared, the median over
+    the loaded coast), compounded with the accelerometer's scale error (the drag is read as
+    force over the dynamic pressure) and the density's error. The wind's share is a floor for
+    any method without an airspeed channel; the others are not floors for a method that
+    estimates them from the channels' disagreement."""
     fa = flight.facts
+    tr = flight.truth
+    sel = loaded(flight, tr["t"])
+    ground = tr["vx"][sel] ** 2 + tr["vz"][sel] ** 2
+    wind = abs(float(np.median(tr["V"][sel] ** 2 / np.maximum(ground, 1.0))) - 1.0) if sel.any() else 0.0
     err = 0.0
     if "accel_x" in flight.readings:
         err = abs(fa["logger"]["acc_scale"] - 1.0)
+    err = (1.0 + err) * (1.0 + wind) - 1.0
     if not fa["told_temperature"] and fa["warm"] != 0.0:
-        tr = flight.truth
-        sel = loaded(flight, tr["t"])
         site = fa["site_altitude"]
         std = np.array([flightgen.atmosphere_at(z, site, 0.0)[0] for z in tr["h"][sel]])
         err = (1.0 + err) * (1.0 + abs(float(np.median(std / tr["rho"][sel])) - 1.0)) - 1.0

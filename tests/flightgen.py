@@ -351,6 +351,7 @@ def fly(rate_hz: float, doublets: bool, seed: int = 1, faulty: bool = False, gus
 CLASSES = ("subsonic", "transonic", "supersonic", "two-stage", "altitude-only", "guided")
 _CLASS_WEIGHTS = (0.30, 0.17, 0.13, 0.10, 0.18, 0.12)
 LAPSE = 0.0065
+MIN_THRUST_TO_WEIGHT = 4.0  # the first motor's mean thrust over the lift-off weight, at least (the safety codes' 5:1, nearly)
 
 
 def air_at(z: float, site: float, warm: float) -> tuple[float, float]:
@@ -534,10 +535,11 @@ def _draw_logger(rng, cls: str) -> Logger:
 
 
 class FamilyWind:
-    """A power-law mean wind (shear) with Dryden-like gusts, horizontal and vertical."""
+    """A mean wind of ``aloft`` m/s from 300 m up, falling below by a power law (the surface
+    layer's shear), with Dryden-like gusts, horizontal and vertical."""
 
-    def __init__(self, rng, speed10, exponent, sigma, tau, duration):
-        self.speed10, self.exponent = speed10, exponent
+    def __init__(self, rng, aloft, exponent, sigma, tau, duration):
+        self.aloft, self.exponent = aloft, exponent
         self.dt = 0.05
         n = int(duration / self.dt) + 2
         a = math.exp(-self.dt / tau)
@@ -548,9 +550,9 @@ class FamilyWind:
                 self.g[c, k] = a * self.g[c, k - 1] + w[k]
 
     def at(self, t: float, height: float) -> tuple[float, float]:
-        base = self.speed10 * (max(height, 1.0) / 10.0) ** self.exponent
+        base = self.aloft * (min(max(height, 1.0), 300.0) / 300.0) ** self.exponent  # the surface layer's shear
         scale = min(1.0, max(height, 0.0) / 30.0)
-        k = min(int(t / self.dt), self.g.shape[1] - 2)
+        k = max(0, min(int(t / self.dt), self.g.shape[1] - 2))
         f = t / self.dt - k
         gx = self.g[0, k] + f * (self.g[0, k + 1] - self.g[0, k])
         gz = self.g[1, k] + f * (self.g[1, k + 1] - self.g[1, k])
@@ -1019,23 +1021,49 @@ def design(seed: int):
         plan, isp, booster_dry, _, prop = _plan_motor(rng, cls, v["dry"], v["area"], aero, site, rail, elev)
         if prop > v["dry"] * 1.2:
             continue
+        if plan[0][2] / plan[0][1] < MIN_THRUST_TO_WEIGHT * (v["dry"] + prop + booster_dry) * G0:
+            continue  # a motor too weak to leave the rail safely: no team flies it
         if not 300.0 <= _quick_apogee(plan, v["dry"], booster_dry, isp, v["area"], aero, site, elev) <= 12000.0:
             continue
         return rng, cls, v, aero, site, warm, elev, rail, plan, isp, booster_dry
     raise RuntimeError(f"seed {seed}: no flight drawn within the family's bounds")
 
 
-def draw(seed: int) -> Flight:
+ERRORS = ("day", "wind", "lag", "port", "baro_noise", "acc_bias", "acc_scale", "acc_step", "acc_noise", "gyro", "faults")
+
+
+def draw(seed: int, ideal: bool = False, keep=None) -> Flight:
     """Draw a whole flight from ``seed`` (:data:`CLASSES` in the proportions of
-    ``_CLASS_WEIGHTS``) and fly it. Deterministic for a seed."""
+    ``_CLASS_WEIGHTS``) and fly it. Deterministic for a seed. ``ideal``: the same vehicle and
+    motor on a standard day in still air, logged by perfect sensors (no noise, bias, scale
+    error, step, lag, port error or fault), to check the generator against the filters.
+    ``keep``: the sources of error (:data:`ERRORS`) to keep, the others made ideal (None: all
+    kept), to measure what each costs."""
     rng, cls, v, aero, site, warm, elev, rail, plan, isp, booster_dry = design(seed)
+    if ideal:
+        keep = ()
+    off = set() if keep is None else set(ERRORS) - set(keep)
+    if "day" in off:
+        warm = 0.0
     motor = _make_motor(rng, v["dry"], v["inertia"], plan, isp, booster_dry)
-    speed10 = float(rng.uniform(0.0, 12.0))
+    speed10 = float(rng.uniform(0.0, 12.0))  # the wind aloft (m/s), as a forecast gives it
     burnout = motor.burns[-1][1]
-    wind = FamilyWind(rng, speed10, float(rng.uniform(0.1, 0.3)), (0.3 + 0.15 * speed10, 0.15 + 0.07 * speed10),
+    # the wind along the launch azimuth, 0-12 m/s aloft: mostly a head wind (a team tilts the rail into the wind),
+    # sometimes a tail wind
+    speed10 *= -1.0 if rng.random() < 0.7 else 1.0
+    if "wind" in off:
+        speed10 = 0.0
+    wind = FamilyWind(rng, speed10, float(rng.uniform(0.1, 0.3)), (0.3 + 0.15 * abs(speed10), 0.15 + 0.07 * abs(speed10)),
                       float(rng.uniform(1.0, 4.0)), duration=420.0)
     f = _fly_family(v, aero, motor, site, warm, elev, rail, wind, cls == "guided", rng)
     lg = _draw_logger(rng, cls)
+    for source, fields in (("lag", {"baro_lag": 0.0}), ("port", {"port_sub": 0.0, "port_shock": 0.0}),
+                           ("baro_noise", {"baro_noise": 0.05}), ("acc_bias", {"acc_bias": 0.0, "acc_y_bias": 0.0}),
+                           ("acc_scale", {"acc_scale": 1.0}), ("acc_step", {"acc_step": 1e-4}), ("acc_noise", {"acc_noise": 0.01}),
+                           ("gyro", {"gyro_bias": 0.0, "gyro_noise": 1e-4}), ("faults", {"faults": False})):
+        if source in off:
+            for k, val in fields.items():
+                setattr(lg, k, val)
     r = _sensors(f, lg, site, warm, rng)
     apo_t = float(f["apogee_time"])
     window = (burnout + 0.5, apo_t)
@@ -1064,7 +1092,7 @@ def draw(seed: int) -> Flight:
     truth = {"t": f["t"][k], "x": f["x"][k], "h": f["z"][k], "V": f["V"][k], "gamma": f["gamma"][k], "phi": f["theta"][k],
              "alpha": f["alpha"][k], "wz": f["q"][k], "mach": f["mach"][k], "cd": f["cd"][k], "cl": f["cl"][k],
              "cm": f["cm"][k], "delta": f["delta"][k], "qbar": f["qbar"][k], "rho": f["rho"][k],
-             "thrust": f["thrust"][k]}
+             "thrust": f["thrust"][k], "vx": f["vx"][k], "vz": f["vz"][k]}
     truth["cd0"] = np.array([aero.cd0(m) for m in truth["mach"]])
     coast = (truth["t"] >= window[0]) & (truth["t"] <= window[1])
     q_peak = float(truth["qbar"][coast].max()) if coast.any() else 0.0

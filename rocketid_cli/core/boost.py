@@ -38,16 +38,19 @@ class BoostFit(NamedTuple):
     rms: float  # m, the fit's RMS altitude residual with that delay
     rms_no_delay: float  # m, and with none
     grid_step: float  # s, the delay grid's step (the parabola refines within it)
+    height: float = float("nan")  # m above the site at the window's start, from the accelerometer's path
 
 
 def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None,
-              max_step=None):
+              max_step=None, angle_window=None):
     """Return the :class:`BoostFit` of the readings (t (K,) s, accel_x (K,) m/s², altitude (K,) m
     above the site; NaN = missing) from ``liftoff`` to ``burnout`` carried on to ``t_start``, or
     None where the boost holds too few readings or leaves the vehicle slower than
     BOOST_MIN_SPEED. ``launch_angle`` (rad) and ``rail_length`` (m) are the vehicle's, where
     known (module docstring). ``max_step`` (s): integrate on a grid this fine where the readings
-    come faster (None: at every reading); the altitudes are compared at their own times."""
+    come faster (None: at every reading); the altitudes are compared at their own times.
+    ``angle_window`` (deg): search the launch angle this close to ``launch_angle`` instead of
+    BOOST_ANGLE_WINDOW_DEG's."""
     sel = (t >= liftoff) & (t <= t_start)
     ts = t[sel]
     fit = ts <= burnout
@@ -61,6 +64,7 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
         gammas = np.radians(np.arange(lo, hi + 1e-4, step))
     else:
         half, step = BOOST_ANGLE_WINDOW_DEG
+        half = half if angle_window is None else angle_window
         gammas = launch_angle + np.radians(np.arange(-half, half + 1e-4, step))
         gammas = gammas[gammas <= np.pi / 2]
 
@@ -88,7 +92,8 @@ def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0
             tau += 0.5 * (y0 - y2) / den * step
     if x[1, c] <= BOOST_MIN_SPEED:
         return None
-    return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step)
+    return BoostFit(float(x[1, c]), float(x[2, c]), tau, float(np.sqrt(costs[k, c])), float(np.sqrt(costs[0].min())), step,
+                    float(x[0, c]))
 
 
 @kernel

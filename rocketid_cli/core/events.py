@@ -30,6 +30,9 @@ def _sustained(t, mask, duration):
     return None
 
 
+sustained = _sustained
+
+
 def detect_liftoff(t, accel_x=None, altitude=None):
     """Return the liftoff time (s) or None.
 

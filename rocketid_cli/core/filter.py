@@ -67,9 +67,10 @@ class FilterSettings:
     # The barometer's transonic stretch: while the predicted Mach number is in [low, high] the
     # altitude's variance is raised by transonic_sigma² (m²; shocks over the static port), and
     # its readings neither meet the gate nor teach the adapted noise more than one at the gate
-    # would; high = 0 takes it as it is throughout.
+    # would; high = 0 takes it as it is throughout. The stretch has no upper end by default: past
+    # Mach 1 the port sits behind the nose's shock, and its error is larger, not smaller.
     transonic_low: float = 0.8
-    transonic_high: float = 1.1
+    transonic_high: float = 100.0
     transonic_sigma: float = 200.0
 
 

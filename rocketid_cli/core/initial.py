@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .atmosphere import G0
-from .rules import (BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
+from .rules import (FAST_START_HEIGHT_SIGMA, GYRO_PAD_BIAS, BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
                     INITIAL_SIGMA, MIN_SIN_GAMMA, MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL,
                     START_ALPHA_SIGMA, START_CLIMB_SIGMA)
 from .stats import robust_mean
@@ -52,7 +52,42 @@ def pad_biases(t, channels, liftoff, wanted, noise, elevation=None) -> dict:
     return out
 
 
-def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None, elevation=(None, None)):
+def gyro_attitude(t, channels, liftoff, t_end):
+    """Return (pitch on the pad, pitch at ``t_end``, the latter's one sigma) in rad, from the
+    readings alone, or None: the pad's pitch from gravity on both accelerometers,
+    phi = atan2(a_x, a_y) (a_x = g sin(phi), a_y = g cos(phi) at rest), and the gyro, its bias
+    read on the pad, integrated from the pad to ``t_end`` (trapezoids over the readings, a
+    missing reading interpolated). The sigma is the pad's attitude under accelerometer biases
+    of GYRO_PAD_BIAS, compounded with the gyro bias's drift (PAD_DRIFT) over the integration.
+    Needs accel_x, accel_y and pitch_rate, PAD_MIN_SAMPLES samples at rest on the pad (the
+    altitude still, the accelerometers reading about one g) and ``t_end`` after ``liftoff``."""
+    if liftoff is None or not all(c in channels for c in ("accel_x", "accel_y", "pitch_rate")):
+        return None
+    pad = t < liftoff - PAD_CLEAR
+    if pad.sum() < PAD_MIN_SAMPLES or t_end <= liftoff:
+        return None
+    ax, ay = robust_mean(channels["accel_x"][pad])[0], robust_mean(channels["accel_y"][pad])[0]
+    h = channels["altitude"][pad] if "altitude" in channels else np.zeros(int(pad.sum()))
+    if not (np.isfinite(ax) and np.isfinite(ay)) or abs(np.hypot(ax, ay) / G0 - 1.0) > PAD_ONE_G \
+            or np.nanpercentile(h, 95) - np.nanpercentile(h, 5) > PAD_STILL:
+        return None
+    bias = robust_mean(channels["pitch_rate"][pad])[0]
+    start = float(t[pad][-1])
+    sel = (t >= start) & (t <= t_end)
+    q = channels["pitch_rate"][sel]
+    ok = np.isfinite(q)
+    if ok.sum() < 2:
+        return None
+    ts = t[sel]
+    q = np.interp(ts, ts[ok], q[ok]) - bias
+    phi0 = float(np.arctan2(ax, ay))
+    phi1 = phi0 + float(np.sum(0.5 * (q[1:] + q[:-1]) * np.diff(ts)))
+    sigma = float(np.hypot(GYRO_PAD_BIAS / G0, PAD_DRIFT["pitch_rate"] * (t_end - start)))
+    return phi0, phi1, sigma
+
+
+def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None, elevation=(None, None),
+                  fast_start: bool = False):
     """Return (x0, one sigma) of the dynamic states at the window's first sample from its
     readings up to sample ``k1`` (``t`` and ``channels`` over the window): [h, V, gamma] for
     the drag model, else [h, V, phi, alpha, omega].
@@ -62,7 +97,9 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     channel), else from the climb rate over the sine of the flight path (from the pitch, or
     from the zero-lift dh²/dt² = a_x sin(gamma) - g, or, with the altitude alone, from
     ``elevation``: (the launch elevation in rad, its one sigma), the flight path the boost
-    left); gamma from dh/dt and V.
+    left); gamma from dh/dt and V. ``fast_start``: the window starts at a Mach number where a
+    barometer's static port reads wrong (a supersonic boost's burnout): the height comes from
+    the boost fit's path on the accelerometer instead of the altitude's fit.
     """
     h = channels["altitude"]
     sel = slice(0, max(k1, 4))
@@ -81,6 +118,8 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
     sig_h = s["altitude_noises"] * sigma_altitude
     sig_v = s["velocity"]
     from_boost = v0 is None and boost is not None
+    if fast_start and boost is not None and np.isfinite(boost.height):
+        h0, sig_h = boost.height, max(sig_h, FAST_START_HEIGHT_SIGMA * boost.height)
     if from_boost:
         v0, sig_v = boost.speed, max(BOOST_SPEED_SIGMA[0] * boost.speed, BOOST_SPEED_SIGMA[1])
         if pitch0 is None:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..core.rules import BIAS_LIMIT, CD_MAX, CLIMB_CHECK, GUARD_BAD_FRACTION, GUARD_Q_FRACTION, INITIAL_FIT, PAST_VERTICAL
+from ..core.rules import BIAS_LIMIT, CD_MAX, FAST_START_MACH, CLIMB_CHECK, GUARD_BAD_FRACTION, GUARD_Q_FRACTION, INITIAL_FIT, PAST_VERTICAL
 from ..errors import WorkFailed
 from .idresult import loaded_rows
 
@@ -185,6 +185,8 @@ def _check_climb(plan, cols):
     """The filter's climb rate over the window's first INITIAL_FIT s against the barometer's."""
     if "altitude" not in plan.channels:
         return
+    if float(cols["mach"][0]) >= FAST_START_MACH:
+        return  # a barometer reads wrong at this speed: it cannot judge the start (idplan.fast_start)
     h = plan.Z[:, plan.channels.index("altitude")]
     first = (plan.t <= plan.t[0] + INITIAL_FIT) & np.isfinite(h)
     if first.sum() < 3:

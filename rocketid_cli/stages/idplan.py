@@ -25,10 +25,10 @@ from ..core import events, idmodels, inputs
 from ..core.atmosphere import air
 from ..core.boost import BoostFit, fit_boost, gravity_turn
 from ..core.filter import FilterSettings
-from ..core.initial import initial_state, pad_biases
+from ..core.initial import gyro_attitude, initial_state, pad_biases
 from ..core.rules import (ALTITUDE_ONLY_PATH_SIGMA, BIAS_PRIOR, BIAS_WALK, BOOST_LAG_FIT, BOOST_LAGS, BOOST_LAG_MIN, DELAY_PRIOR, DELAY_WALK, EARLY_SPIKE_SIGMAS,
                           EARLY_FAULT_SAMPLES, FAST_ELEVATOR, GENERIC_PRIORS, INITIAL_FIT, INITIAL_SAMPLES, MIN_WINDOW_SAMPLES, NOISE_FLOOR, NOISE_SPAN, PARAM_WALK,
-                          PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK)
+                          PRIOR_FLOOR, PRIOR_FRACTION, SMOOTH_MAX_FLOATS, STATE_WALK, GYRO_BOOST_WINDOW_DEG, FAST_START_MACH)
 from ..core.stats import fit_noise, mad_noise
 from ..errors import UsageError
 from .common import fill_gaps
@@ -178,12 +178,18 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     # free flight path takes up a lag). Off with the biases (--no-estimate-bias).
     delays = {"altitude": Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
     elevation = _altitude_only_path(flight, window, vehicle) if not win.has("accel_x") else (None, None)
+    settings, smooth_elevator, elevator_lag = _filter_settings(tuning)
+    fast = fast_start(boost, vehicle, settings)
     x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
-                                 noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation)
+                                 noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation, fast)
+    if fast:
+        warnings.append(f"the window starts at Mach {boost.speed / air(boost.height, vehicle.site_altitude, vehicle.temperature_offset)[3]:.2f}"
+                        f", where a barometer's static port reads wrong: the start's height ({boost.height:.0f} m), speed and "
+                        "flight path come from the accelerometer's boost, and the altitude is weighed down while the Mach "
+                        f"number is {settings.transonic_low:g} or more")
     mach0 = float(x_dyn[1] / air(h0_site, vehicle.site_altitude, vehicle.temperature_offset)[3])
     table = table_priors(vehicle, mach0) if vehicle.aero_table is not None else None
     win = Flight(win.path, t, readings, win.meta)  # the window as the filter reads it (the altitude moved back)
-    settings, smooth_elevator, elevator_lag = _filter_settings(tuning)
     models = ("lumped", "full") if choice.compare else (choice.model,)
     params = {m: tuple(p for p in idmodels.PARAMETERS[m] if has_elevator or m == "drag" or not p.endswith("delta_e"))
               for m in models}
@@ -216,6 +222,8 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         candidates.append(_candidate(layout, priors[m], biases, delays, x_dyn, s_dyn, tuning))
     if win.has("velocity"):
         speed_from = "velocity channel"
+    elif boost and gyro_attitude(flight.time, flight.channels, flight.meta.get("liftoff_time"), window.start) is not None:
+        speed_from = "boost reconstruction, its flight path from the gyro integrated from the pad"
     elif boost:
         speed_from = "boost reconstruction"
     elif not win.has("accel_x") and not win.has("pitch"):
@@ -232,6 +240,14 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
                 elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given,
                 "velocity" not in tuning.get("process", {}))
+
+
+def fast_start(boost, vehicle, settings) -> bool:
+    """Whether the boost fit leaves the window's start at a Mach number where a barometer's
+    static port reads wrong (FAST_START_MACH or more)."""
+    if boost is None or not np.isfinite(boost.height):
+        return False
+    return bool(boost.speed / air(boost.height, vehicle.site_altitude, vehicle.temperature_offset)[3] >= FAST_START_MACH)
 
 
 def _estimated_noise(channel, t, y) -> float:
@@ -289,8 +305,18 @@ def _boost(flight, window, vehicle, step=None) -> BoostFit | None:
         return None
     elevation = np.radians(vehicle.launch.elevation_deg) if vehicle.launch_given else None
     rail = vehicle.launch.rail_length if vehicle.launch_given else None
-    return fit_boost(flight.time, flight.channels["accel_x"], flight.channels["altitude"], liftoff, burnout, window.start,
-                     vehicle.site_altitude, elevation, rail, step)
+    gyro = gyro_attitude(flight.time, flight.channels, liftoff, window.start)
+    angle_window = None
+    if gyro is not None and elevation is None:  # the pad's attitude from gravity, where [launch] does not give it
+        elevation, angle_window = gyro[0], GYRO_BOOST_WINDOW_DEG
+    fit = fit_boost(flight.time, flight.channels["accel_x"], flight.channels["altitude"], liftoff, burnout, window.start,
+                    vehicle.site_altitude, elevation, rail, step, angle_window)
+    if fit is not None and gyro is not None:
+        # the gyro, integrated from the pad through the boost, gives the path at the window's
+        # start (alpha about zero there), where the boost fit's gravity turn leaves out the
+        # weathercocking
+        fit = fit._replace(flight_path=float(gyro[1]))
+    return fit
 
 
 def _altitude_only_path(flight, window, vehicle):

@@ -65,8 +65,10 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         spans = ", ".join(f"{a:.2f} to {b:.2f} s" for a, b in transonic)
         how = (f"weighed down (its noise raised by {fs.transonic_sigma:g} m)" if np.isfinite(fs.transonic_sigma)
                else "left out")
-        warnings.append(f"the altitude was {how} from {spans}, where the Mach number was {fs.transonic_low:g} to "
-                        f"{fs.transonic_high:g}: shocks over a barometer's static port make it read wrong there")
+        band = (f"{fs.transonic_low:g} to {fs.transonic_high:g}" if fs.transonic_high < 10.0
+                else f"{fs.transonic_low:g} or more")
+        warnings.append(f"the altitude was {how} from {spans}, where the Mach number was {band}: shocks over a "
+                        "barometer's static port make it read wrong there")
     if result.repairs:
         warnings.append(f"the covariance needed repair {len(result.repairs)} times (first: {result.repairs[0]})")
     columns_ = columns(layout, result, t, plan.elevator, plan.mass, plan.airframe, plan.channels)

@@ -174,6 +174,19 @@ def _rests_before_boost(a) -> bool:
     return bool(before.size >= 3 and 0.5 * G0 <= np.median(before) <= 1.1 * G0 and np.std(before) < 0.2 * G0)
 
 
+def _boosts_from_start(t, a) -> bool:
+    """Whether axial specific-force readings (m/s²) read a boost from the log's first reading:
+    over 2 g for 0.2 s from the first finite sample on (a logger that records from its launch
+    detection, with no pad samples)."""
+    a = np.asarray(a, dtype=float)
+    seen = np.flatnonzero(np.isfinite(a))
+    if seen.size < 3:
+        return False
+    ts, aa = t[seen], a[seen]
+    i = events.sustained(ts, aa > 2.0 * G0, 0.2)
+    return i == 0
+
+
 def _stuck_tail(y, t):
     """Index from which ``y`` repeats its last value exactly to the end (for at least STUCK_TAIL), or None.
 
@@ -285,6 +298,16 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         warnings.append(f"{log.source}: the altitude moves {np.nanmax(early) - np.nanmin(early):.0f} m in the log's first 0.5 s "
                         "while the accelerometer reads a vehicle at rest before its boost: taken as a barometer transient on "
                         "the pad")
+    if any(_boosts_from_start(t, a) for a in axial):
+        # The logger records from its launch detection: the accelerometer reads the boost from
+        # the first reading, so the flight (and the boost the channels are checked against)
+        # starts there, whatever the barometer's first second shows.
+        liftoff_alt = float(t[0])
+        flight = t >= liftoff_alt
+        if starts_in_flight:
+            starts_in_flight = False
+            warnings.append(f"{log.source}: the log starts in the boost (the accelerometer reads over 2 g from its first "
+                            "reading, with no pad samples): liftoff is taken at the first reading")
     for name in [n for n in raw if n != "time" and n in NOISY]:
         k = _stuck_tail(raw[name], t)
         if k is not None and liftoff_alt is not None and t[k] > liftoff_alt:

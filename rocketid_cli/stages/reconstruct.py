@@ -19,7 +19,7 @@ from ..core.events import detect_apogee
 from ..core.eom import MIN_SPEED
 from ..core.reconstruct import Lerp, coast_to_apogee, integrate, peak
 from ..core.rules import PAST_VERTICAL
-from ..errors import InputError, UsageError
+from ..errors import InputError, UsageError, WorkFailed
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
 from .common import check_day_air, fill_gaps, present, resolve_vehicle
 from .idresult import loaded_rows
@@ -70,6 +70,7 @@ def identified_drag_curve(ident, site_altitude, dtemp=0.0):
 
 
 APOGEE_MISMATCH = 0.03  # the identified curve's apogee this far (relative) from the log's is warned of
+APOGEE_REFUSE = 0.10  # ... and this far refused: the identification does not re-fly its own log
 
 
 def _apogee_scale(t0, x0, curve, mass, airframe, target):
@@ -350,6 +351,18 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
                             "accelerometer measured). Check the accelerometer's scale and bias, and the barometer's "
                             "standard-atmosphere height, which on a day 10 K warmer than the standard is about 3.5 % short "
                             "of the real climb")
+    if apogee is not None and apogee.get("identified") and apogee["log"]["altitude"] > 0:
+        miss, log_h = apogee["identified"]["altitude_difference"], apogee["log"]["altitude"]
+        if abs(miss) > APOGEE_REFUSE * log_h:
+            k = apogee["identified"].get("drag_scale_to_log")
+            scale = "" if k is None else f" (the curve x {k:.2f} would reach it)"
+            raise WorkFailed(f"flown from the window's start at {w0:.2f} s, the identified drag reaches {log_h + miss:.0f} m, "
+                             f"{100 * miss / log_h:+.1f} % from the log's {log_h:.0f} m apogee{scale}: the identification does "
+                             "not re-fly its own log, so its drag is not this flight's. The channels disagree over the coast "
+                             "more than the filter's model explains: check the accelerometer's scale and bias (the ingest "
+                             "summary, the column map's offset), the barometer's height on a day off the standard atmosphere "
+                             "(the vehicle's site_temperature), the static port at speed and the wind; no output written",
+                             file=str(id_path))
     if "table" in sources:
         for q in ("altitude", "velocity"):
             ident_m, table_m = metrics[q]["identified"]["change_after_switch"], metrics[q]["table"]["change_after_switch"]

@@ -15,6 +15,7 @@ import pytest
 from rocketid_cli.stages import identify, simulate
 from rocketid_cli.stages.common import accuracy_against_truth, truth_reference
 from rocketid_cli.vehicle import default_vehicle
+from tests import ledger
 
 FLIGHTS = {  # name: simulate settings
     "excited-50hz-a": dict(seed=21, rate_hz=50.0, excitation=True),
@@ -60,39 +61,24 @@ def _mean_estimate(result, name):
 
 
 PARAMETERS = ("cl_alpha", "cl_delta_e", "cd0", "cd_alpha2", "cm_alpha", "cm_delta_e", "cm_q")
-# The 6 % is not met everywhere; each case below is held as a strict xfail with the
-# error measured (python benchmarks/accuracy.py, window mean from 8 s after the window starts),
-# so a fix shows as XPASS. cd_alpha2: alpha² adds under 1 % to cd on these flights (its own
-# sigma is 13-50 %; the next test holds it to that sigma). cl_delta_e on the unexcited 10 Hz
-# flights: the paper's own exception, delta_e barely moves apart from alpha. cm_q at 50 Hz with
-# 3 deg doublets, and the moment at 20 Hz with doublets: the surface moves within an interval
-# further than the mean of its two end samples describes.
-NOT_MET = {
-    ("excited-50hz-a", "cd_alpha2"): 22.0, ("excited-50hz-a", "cm_q"): 10.0,
-    ("excited-50hz-b", "cd_alpha2"): 24.1, ("excited-50hz-b", "cm_q"): 9.7,
-    ("excited-100hz", "cd_alpha2"): 16.6,
-    ("truth-off-20hz", "cl_delta_e"): 7.2, ("truth-off-20hz", "cm_alpha"): 12.8,
-    ("truth-off-20hz", "cm_delta_e"): 11.3, ("truth-off-20hz", "cm_q"): 12.7,
-    ("paper-10hz-a", "cl_delta_e"): 15.6, ("paper-10hz-a", "cd_alpha2"): 8.7,
-    ("paper-10hz-b", "cl_delta_e"): 9.0, ("paper-10hz-b", "cd_alpha2"): 22.4,
-}
-
-
-def _case(name, p):
-    if (name, p) in NOT_MET:
-        return pytest.param(name, p, marks=pytest.mark.xfail(strict=True, reason=f"measured {NOT_MET[name, p]} %"))
-    return pytest.param(name, p)
-
-
-@pytest.mark.parametrize("name,param", [_case(n, p) for n in FLIGHTS for p in PARAMETERS])
+# The 6 % is not met everywhere; every case is held in tests/ledger.json
+# ("accuracy/<flight>/<parameter>") at the error this test measured (window mean from 8 s after
+# the window starts), met or not, so a fix or a loss shows. Not met: cd_alpha2 on most flights
+# (alpha² adds under 1 % to cd on these flights; its own sigma is 13-50 %; the next test holds
+# it to that sigma); cl_delta_e on the unexcited 10 Hz flights (the paper's own exception,
+# delta_e barely moves apart from alpha); cm_q at 50 Hz with 3 deg doublets, and the moment at
+# 20 Hz with doublets (the surface moves within an interval further than the mean of its two
+# end samples describes).
+@pytest.mark.parametrize("name,param", [(n, p) for n in FLIGHTS for p in PARAMETERS])
 def test_every_parameter_is_within_six_percent_of_the_least_squares_reference(flights, name, param):
     telemetry, result = flights[name]
     assert result.metadata["model"] == "full" and set(result.metadata["parameters"]) == set(PARAMETERS)
     ref = _reference(telemetry, result)
     est = _mean_estimate(result, param)
     err = 100 * abs(est / ref[param] - 1)
-    assert err <= 6.0, (f"{name}: expected {param} within 6 % of the least-squares reference {ref[param]:.4g}, "
-                        f"but got {est:.4g} ({err:.1f} %)")
+    ledger.check(f"accuracy/{name}/{param}", err, 6.0,
+                 how="test_accuracy.py::test_every_parameter_is_within_six_percent_of_the_least_squares_reference: "
+                     "|mean from 8 s after the window starts / least-squares reference - 1|")
 
 
 @pytest.mark.parametrize("name", list(FLIGHTS))
@@ -106,16 +92,19 @@ def test_cd_alpha2_is_as_near_the_reference_as_its_sigma_says(flights, name):
     assert abs(est - ref) <= 2 * sigma, f"{name}: expected cd_alpha2 within 2 sigma ({2 * sigma:.3f}) of the reference {ref:.4g}, but got {est:.4g}"
 
 
-@pytest.mark.parametrize("seed", [11, 12, 13, pytest.param(14, marks=pytest.mark.xfail(strict=True, reason="measured 6.4 %"))])
+@pytest.mark.parametrize("seed", [11, 12, 13, 14])
 def test_lumped_model_recovers_cl_alpha_star(tmp_path, seed):
     # The collinear part of the paper's case (before the guidance switch), lumped model.
-    # Measured (window mean): 2.7, 1.0 and 0.9 % on seeds 11-13; seed 14 misses the 3 %.
+    # Window mean, held in the ledger ("accuracy/lumped-seed-<seed>/cl_alpha_star"): seeds
+    # 11-13 meet the 3 %, seed 14 misses it.
     path = tmp_path / f"p{seed}.parquet"
     simulate.run(path, default_vehicle(), [], seed=seed)
     result, _ = identify.identify(path, model="lumped", end=25.0)
     ref = _reference(pd.read_parquet(path), result)["cl_alpha_star"]
     err = 100 * abs(_mean_estimate(result, "cl_alpha_star") / ref - 1)
-    assert err <= 3.0, f"seed {seed}: expected cl_alpha_star within 3 % of the reference, but got {err:.1f} %"
+    ledger.check(f"accuracy/lumped-seed-{seed}/cl_alpha_star", err, 3.0,
+                 how="test_accuracy.py::test_lumped_model_recovers_cl_alpha_star: |mean from 8 s after the window "
+                     "starts / least-squares reference - 1|, the lumped model to 25 s")
 
 
 # A flight flown for identification: 9 deg doublets every 0.75 s of the coast (clear of the

@@ -9,7 +9,8 @@ reports as "cd over the loaded coast").
 
 The flights: our simulator's passive rocket (no controller) launched at 85 degrees, a hobby
 flight's angle, on three seeds; the same at 70 degrees; and RocketPy's 6-DOF flight
-(tests/acceptance/test_rocketpy.py), a simulator that is not ours.
+(tests/acceptance/test_rocketpy.py), a simulator that is not ours. Each figure is held in
+tests/ledger.json ("altitude-only/<flight>/cd_median_loaded") at the value this test measured.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import pytest
 
 from rocketid_cli.core.eom import dynamic_pressure
 from rocketid_cli.tables import read_table
+from tests import ledger
 
 RATE = 20.0
 NOISE = 1.0  # m
@@ -79,21 +81,25 @@ def _our_flight(tmp_path, elevation, seed):
     return _loaded_median_error(ident, meta, sim["time"].to_numpy(), sim["true_cd"].to_numpy(), 0.0)
 
 
+HOW = "test_altitude_only.py::{}: the cd's median relative error over the loaded coast (q >= q_max / 5)"
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_hobby_flight_gets_its_drag_from_the_altitude_alone(tmp_path, seed):
-    # Measured (this test): 2.25, 1.53 and 2.52 % over the loaded coast; about 3 % over the
-    # whole window, whose end at apogee carries almost no drag.
+    # About 3 % over the whole window, whose end at apogee carries almost no drag.
     loaded, _ = _our_flight(tmp_path, 85.0, seed)
-    assert loaded <= 3.0, f"seed {seed}: cd median error {loaded:.2f} % over the loaded coast, expected at most 3 %"
+    ledger.check(f"altitude-only/passive-85deg-seed-{seed}/cd_median_loaded", loaded, 3.0,
+                 how=HOW.format("test_a_hobby_flight_gets_its_drag_from_the_altitude_alone"))
 
 
-@pytest.mark.xfail(strict=True, reason="measured 5.52 %: at 70 degrees the horizontal speed is a third of the speed, and "
-                   "the altitude does not show it; it comes from the launch elevation turned by gravity, which turns a "
-                   "zero-lift point mass 2 degrees further than the simulated rocket, whose thrust along the body holds "
-                   "the path up")
 def test_a_low_launch_angle_gets_its_drag_from_the_altitude_alone(tmp_path):
+    # Misses the 3 % (the ledger has the figure): at 70 degrees the horizontal speed is a third
+    # of the speed, and the altitude does not show it; it comes from the launch elevation turned
+    # by gravity, which turns a zero-lift point mass 2 degrees further than the simulated rocket,
+    # whose thrust along the body holds the path up.
     loaded, _ = _our_flight(tmp_path, 70.0, 2)
-    assert loaded <= 3.0, f"cd median error {loaded:.2f} % over the loaded coast, expected at most 3 %"
+    ledger.check("altitude-only/passive-70deg-seed-2/cd_median_loaded", loaded, 3.0,
+                 how=HOW.format("test_a_low_launch_angle_gets_its_drag_from_the_altitude_alone"))
 
 
 def test_rocketpys_flight_gets_its_drag_from_the_altitude_alone(tmp_path):
@@ -107,6 +113,7 @@ def test_rocketpys_flight_gets_its_drag_from_the_altitude_alone(tmp_path):
                f'reference_length = 2.4\ninertia = 6.3\nsite_altitude = {rocketpy_case.ELEVATION}\n'
                '[launch]\nelevation_deg = 85.0\nrail_length = 5.2\n')
     ident, meta = _identify_altitude(tmp_path, time, h, vehicle, 5)
-    loaded, whole = _loaded_median_error(ident, meta, truth["time"].to_numpy(), truth["cd"].to_numpy(),
-                                         rocketpy_case.ELEVATION)
-    assert loaded <= 3.0, f"cd median error {loaded:.2f} % over the loaded coast, expected at most 3 % (whole window {whole:.2f} %)"
+    loaded, _ = _loaded_median_error(ident, meta, truth["time"].to_numpy(), truth["cd"].to_numpy(),
+                                     rocketpy_case.ELEVATION)
+    ledger.check("altitude-only/rocketpy/cd_median_loaded", loaded, 3.0,
+                 how=HOW.format("test_rocketpys_flight_gets_its_drag_from_the_altitude_alone"))

@@ -12,7 +12,8 @@ window starts to:
 - the faulty ones (the biases doubled, a 1.5 s dropout, spikes in four channels): 2 %, 4 % and
   12 %.
 
-A figure not met is a strict xfail with the value measured by this test. The same air
+Every figure is held in tests/ledger.json ("independent/<flight>/<figure>") at the value this
+test measured, met or not (tests/ledger.py says how it fails when it moves). The same air
 without its gusts is flown too: with doublets at 20 Hz it meets all three targets, so what the
 gusty flights miss is what the gusts cost (the airspeed is not logged, and a gust changes it
 and alpha with nothing in the log to say by how much).
@@ -26,7 +27,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from tests import flightgen
+from tests import flightgen, ledger
 
 FLIGHTS = {  # name: (rate Hz, doublets, faulty, gusts)
     "10hz": (10.0, False, False, True),
@@ -40,15 +41,9 @@ FLIGHTS = {  # name: (rate Hz, doublets, faulty, gusts)
     "20hz-doublets-steady-wind": (20.0, True, False, False),
 }
 TARGETS = {False: {"cd_median": 1.0, "cd_p95": 2.0, "cl_rms": 6.0}, True: {"cd_median": 2.0, "cd_p95": 4.0, "cl_rms": 12.0}}
-# (flight, figure): the value this test measured, in %
-NOT_MET = {
-    ("10hz", "cd_median"): 2.83, ("10hz", "cd_p95"): 5.78, ("10hz", "cl_rms"): 6.17,
-    ("10hz-doublets", "cd_median"): 3.96, ("10hz-doublets", "cd_p95"): 5.11, ("10hz-doublets", "cl_rms"): 9.91,
-    ("20hz", "cd_median"): 2.73, ("20hz", "cd_p95"): 4.75, ("20hz", "cl_rms"): 22.91,
-    ("20hz-doublets", "cd_median"): 2.40, ("20hz-doublets", "cd_p95"): 4.08, ("20hz-doublets", "cl_rms"): 7.36,
-    ("10hz-faulty", "cd_median"): 3.37, ("10hz-faulty", "cd_p95"): 5.39,
-    ("20hz-steady-wind", "cd_median"): 1.84, ("20hz-steady-wind", "cd_p95"): 10.81, ("20hz-steady-wind", "cl_rms"): 8.34,
-}
+# Not met (tests/ledger.json has what this test measured): all three figures of the four clean
+# gusty flights and of the 20 Hz steady-wind flight without doublets, and the 10 Hz faulty
+# flight's cd median and 95th percentile.
 
 
 def _identify(folder, rate, doublets, faulty, gusts=True, tuning=None, extra=(), **day):
@@ -90,18 +85,16 @@ def test_the_flight_identifies_with_default_settings(results, name):
     assert r["rows"] >= 8 * FLIGHTS[name][0], f"{name}: only {r['rows']} rows past the 8 s settling"
 
 
-def _case(name, figure):
-    if (name, figure) in NOT_MET:
-        return pytest.param(name, figure, marks=pytest.mark.xfail(strict=True, reason=f"measured {NOT_MET[name, figure]} %"))
-    return pytest.param(name, figure)
+HOW = {"cd_median": "the cd's median relative error", "cd_p95": "the cd's 95th-percentile relative error",
+       "cl_rms": "the cl's RMS error as a share of its RMS"}
 
 
-@pytest.mark.parametrize("name,figure", [_case(n, f) for n in FLIGHTS for f in ("cd_median", "cd_p95", "cl_rms")])
+@pytest.mark.parametrize("name,figure", [(n, f) for n in FLIGHTS for f in ("cd_median", "cd_p95", "cl_rms")])
 def test_the_force_meets_its_target(results, name, figure):
     r = results[name]
     assert r["exit"] == 0, r.get("stderr")
-    target = TARGETS[FLIGHTS[name][2]][figure]
-    assert r[figure] <= target, f"{name}: expected {figure} at most {target} %, but got {r[figure]:.2f} %"
+    ledger.check(f"independent/{name}/{figure}", r[figure], TARGETS[FLIGHTS[name][2]][figure],
+                 how=f"test_independent.py::test_the_force_meets_its_target: {HOW[figure]} from 8 s after the window starts")
 
 
 def test_the_velocity_noise_follows_the_air(results):
@@ -134,9 +127,6 @@ def test_the_faulty_flight_says_what_it_left_out(results):
     assert "short faults" in warnings or "failed the 5-sigma innovation gate" in warnings, warnings
 
 
-WARM = {"cd_median": 0.99, "cd_p95": 3.65, "cl_rms": 5.08}  # measured by the test below, in %
-
-
 @pytest.fixture(scope="module")
 def warm_day(tmp_path_factory):
     # The steady-wind doublet flight (which meets every target on a standard day: 0.73, 1.64 and
@@ -147,18 +137,17 @@ def warm_day(tmp_path_factory):
                             tell_temperature=tell) for tell in (True, False)}
 
 
-@pytest.mark.parametrize("figure", [
-    "cd_median", "cl_rms",
-    pytest.param("cd_p95", marks=pytest.mark.xfail(strict=True, reason=f"measured {WARM['cd_p95']} % (1.64 % on "
-                 "the standard day); the generator's warm air and the tool's differ in density by 0.4 % at 3 km, "
-                 "which does not account for it, and the rest is not traced")),
-])
+@pytest.mark.parametrize("figure", ["cd_median", "cd_p95", "cl_rms"])
 def test_a_warm_day_given_its_temperature_meets_the_targets(warm_day, figure):
+    # cd_p95 misses its 2 % (1.64 % on the standard day): the generator's warm air and the
+    # tool's differ in density by 0.4 % at 3 km, which does not account for it, and the rest is
+    # not traced. The ledger ("independent/warm-day-told/<figure>") holds all three.
     told = warm_day[True]
     assert told["exit"] == 0, told.get("stderr")
     assert told["meta"]["vehicle"]["toml"].count("site_temperature") == 1
-    assert told[figure] == pytest.approx(WARM[figure], abs=0.05), f"measured {told[figure]:.2f} %"
-    assert told[figure] <= TARGETS[False][figure], f"{figure} {told[figure]:.2f} % against {TARGETS[False][figure]} %"
+    ledger.check(f"independent/warm-day-told/{figure}", told[figure], TARGETS[False][figure],
+                 how=f"test_independent.py::test_a_warm_day_given_its_temperature_meets_the_targets: {HOW[figure]}, "
+                     "20hz-doublets-steady-wind 20 K warm with site_temperature")
 
 
 def test_a_warm_day_read_in_the_standard_atmosphere_misses_the_drag_by_its_density(warm_day):

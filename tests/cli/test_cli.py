@@ -110,6 +110,7 @@ def test_identify_help_lists_every_tuning_section():
         assert name in out.stdout, f"identify --help does not name the tuning section {name}:\n{out.stdout}"
 
 
+@pytest.mark.slow  # over 5 s
 def test_no_command_overwrites_its_input(tmp_path):
     # Each command refuses, with exit 2 and one line, an output that is one of its inputs, and
     # leaves the input as it was.
@@ -189,6 +190,7 @@ def test_bad_settings_exit_2_with_one_line(tmp_path):
     assert not any((tmp_path / n).exists() for n in ("s.parquet", "i.parquet", "w.parquet"))
 
 
+@pytest.mark.slow  # over 5 s
 def test_report_writes_every_output_or_none(tmp_path):
     # A --json that cannot be written used to leave report.html behind; an output that is a
     # folder was named by its hidden temporary file.

@@ -16,6 +16,8 @@ from pathlib import Path
 import pytest
 
 
+pytestmark = pytest.mark.slow  # whole runs interrupted: 26 s for the module
+
 SCRIPT = str(Path(sys.executable).parent / "rocketid")
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
 MOMENTS = 20

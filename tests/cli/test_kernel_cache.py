@@ -22,6 +22,8 @@ import pytest
 
 from rocketid_cli.core import jit
 
+pytestmark = pytest.mark.slow  # each test compiles the kernels afresh: 42 s for the module
+
 ROOT = Path(__file__).resolve().parents[2]
 # A small kernel, compiled and called in a child process with the environment under test.
 PROBE = ("from rocketid_cli.core import jit, atmosphere\n"

@@ -102,6 +102,7 @@ def _wait_for(stream, text, timeout=120):
     raise AssertionError(f"no {text!r} in {seen}")
 
 
+@pytest.mark.slow  # over 5 s
 def test_simulate_stream_into_live_over_udp(reference, tmp_path):
     port = _free_port()
     # (its lines to a file: a reader that lags on a pipe would stall live, and the datagrams
@@ -239,6 +240,7 @@ def test_on_a_terminal_live_shows_its_table_instead_of_the_lines(reference):
     assert '"kind"' not in text  # no NDJSON on a terminal
 
 
+@pytest.mark.slow  # over 5 s
 def test_udp_faster_than_live_takes_it_loses_nothing(tmp_path):
     # a 100 Hz flight at 50x real time: 5,000 datagrams a second, more than the filter takes;
     # they wait in live's queue, not in the kernel's buffer, which would drop them
@@ -258,6 +260,7 @@ def test_udp_faster_than_live_takes_it_loses_nothing(tmp_path):
     assert final["latency"]["max_ms"] >= final["latency"]["p99_ms"] >= final["latency"]["p50_ms"] > 0
 
 
+@pytest.mark.slow  # over 5 s
 def test_run_causal_chains_to_a_report_that_says_it_is_causal(tmp_path):
     done = subprocess.run([*CMD, "run", "--causal", "--out-dir", str(tmp_path), "--quiet"], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -281,6 +284,7 @@ def test_an_altos_telemetry_record_is_named_and_refused():
     assert done.returncode == 2 and done.stderr.count("\n") == 1 and "AltOS telemetry record" in done.stderr
 
 
+@pytest.mark.slow  # over 5 s
 def test_a_vendor_csv_through_its_map_gives_what_ingest_then_identify_causal_give(tmp_path):
     # the sample log: # comment lines, a quoted header, ms, ft, g, degrees and four fins
     sample = Path(__file__).resolve().parents[2] / "sample_logs" / "excited-50hz"
@@ -347,6 +351,7 @@ def test_live_lines_equal_identify_causal_on_the_telemetry_cut_at_their_step(ref
             assert [est["value"], est["std"]] == pytest.approx(want["parameters"][p], rel=1e-9, abs=1e-12), (at, p)
 
 
+@pytest.mark.slow  # over 5 s
 def test_live_telemetry_and_identification_chain_to_reconstruct_and_report(tmp_path):
     sample = Path(__file__).resolve().parents[2] / "sample_logs" / "paper-10hz"
     tel, ident = tmp_path / "tel.parquet", tmp_path / "id.parquet"

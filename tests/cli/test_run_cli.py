@@ -2,9 +2,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 SCRIPT = str(Path(sys.executable).parent / "rocketid")
 
 
+@pytest.mark.slow  # over 5 s
 def test_run_without_a_log_from_an_empty_folder_makes_the_report(tmp_path):
     r = subprocess.run([SCRIPT, "run", "--out-dir", "X"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
@@ -14,6 +17,7 @@ def test_run_without_a_log_from_an_empty_folder_makes_the_report(tmp_path):
     assert "\x1b[" not in r.stderr  # plain progress lines off a terminal
 
 
+@pytest.mark.slow  # over 5 s
 def test_run_a_batch_writes_an_index(tmp_path):
     sample = Path(__file__).resolve().parents[2] / "sample_logs"
     r = subprocess.run([SCRIPT, "run", str(sample / "paper-10hz" / "flight.csv"), str(sample / "excited-50hz" / "flight.csv"),
@@ -30,6 +34,7 @@ def test_run_a_pattern_that_matches_nothing_is_refused(tmp_path):
     assert r.returncode == 2 and "the pattern matches no file" in r.stderr and not (tmp_path / "O").exists()
 
 
+@pytest.mark.slow  # over 5 s
 def test_a_failed_run_leaves_nothing_new_and_keeps_an_earlier_run(tmp_path):
     # Altitude in feet mapped as metres: ingest succeeds, identify refuses it (exit 1: its climb
     # is not the barometer's). Into a new

@@ -4,8 +4,9 @@ exports, whose header live recognises) and default settings.
 
 Each case asserts the outcome the offline tests hold the log to (test_real_flights.py): exit
 0 and the loaded coast's median drag coefficient within ±20 % of the team's curve (or in
-Jackpot's band), or the documented refusal. A figure not met is a strict xfail carrying the
-value this test measured; docs/accuracy.md ("Causal") sets them beside the offline figures.
+Jackpot's band), or the documented refusal. Each ratio is held in tests/ledger.json
+("real-live/<case>/team_ratio") at the value this test measured, met or not; docs/accuracy.md
+("Causal") sets them beside the offline figures ("real/<case>/team_ratio").
 """
 
 from __future__ import annotations
@@ -15,18 +16,20 @@ import sys
 
 import pytest
 
-from tests.real.test_real_flights import CASES, HERE, LOGS, loaded_drag
+from tests import ledger
+from tests.real.test_real_flights import CASES, HERE, LOGS, TEAM_BAND, loaded_drag
 
 pytestmark = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/flight_logs is not here")
 
-# name: the ratio to the team's curve (or the cd, for Jackpot) this test measured, where it
-# misses; the offline figure beside it
-MISSED = {
-    "camoes": "0.75 (offline 0.70)",
-    "genesis": "1.37 (offline 1.22): the log's own kinematics disagree with its stated mass and curve (docs/accuracy.md)",
-    "halcyon": "0.47 (offline 0.49): near the offline figure (docs/accuracy.md)",
-    "lince": "0.54 (offline 0.59): its altitude is disturbed through most of the coast (docs/accuracy.md)",
-}
+# Where live misses the team's curve (the ledger has the ratios), as offline: Camões; Halcyon,
+# near the offline figure; Lince, whose altitude is disturbed through most of the coast
+# (docs/accuracy.md).
+# Genesis is refused: the readings turn the drag model's flight path past the vertical at
+# 7.28 s with loaded rows after it (identify's guard on a path past the vertical). The strict
+# xfail that held it at "1.37 of the team's curve" hid that; offline it identifies
+# ("real/genesis/team_ratio"), and its log's own kinematics disagree with its stated mass and
+# curve (docs/accuracy.md).
+REFUSED = {"genesis": "the flight path passed the vertical at t = 7.28 s"}
 
 
 def _live(name, out):
@@ -39,17 +42,19 @@ def _live(name, out):
         return subprocess.run(cmd, stdin=stream, capture_output=True, timeout=600)
 
 
-def _case(name):
-    marks = [pytest.mark.xfail(strict=True, reason=f"measured {MISSED[name]}")] if name in MISSED else []
-    return pytest.param(name, marks=marks)
-
-
-@pytest.mark.parametrize("name", [_case(n) for n in CASES if n not in ("jackpot", "ndrt")])
+@pytest.mark.parametrize("name", [n for n in CASES if n not in ("jackpot", "ndrt")])
 def test_live_drag_follows_the_teams_curve(tmp_path, name):
     done = _live(name, tmp_path)
+    if name in REFUSED:  # the behaviour as it is; when it identifies, this fails and says so
+        assert done.returncode == 1 and REFUSED[name] in done.stderr.decode(), (
+            f"{name}: expected the refusal ({REFUSED[name]}), got exit {done.returncode}: {done.stderr.decode()}; if it "
+            f"identifies now, drop it from REFUSED (the ledger then asks for real-live/{name}/team_ratio)")
+        return
     assert done.returncode == 0, done.stderr.decode()
-    cd, team, mach = loaded_drag(tmp_path, name)
-    assert abs(cd / team - 1) <= 0.20, f"median cd {cd:.3f} against the team's {team:.3f} ({cd / team:.2f})"
+    cd, team, _ = loaded_drag(tmp_path, name)
+    ledger.check(f"real-live/{name}/team_ratio", cd / team, TEAM_BAND, sense="band", unit="ratio",
+                 how="test_live_real.py::test_live_drag_follows_the_teams_curve: the loaded coast's median cd from "
+                     "`rocketid live` over the team's curve's median at the same Mach")
 
 
 def test_live_jackpot_drag_is_in_the_air_brakes_band(tmp_path):

@@ -15,6 +15,8 @@ import pytest
 from rocketid_cli.errors import InputError
 from rocketid_cli.stages import campaign
 
+pytestmark = pytest.mark.slow  # local dask clusters: 76 s for the module, 19 s for a test
+
 SPEC = """
 [campaign]
 seed = 11

@@ -14,6 +14,7 @@ from rocketid_cli.stages.common import accuracy_against_truth
 from rocketid_cli.tables import read_table, write_table
 from rocketid_cli.vehicle import default_vehicle
 
+from .. import ledger
 from ..conftest import default_vehicle_text, vehicle_from_text
 
 
@@ -379,10 +380,10 @@ def test_a_lagging_barometer_is_found_and_a_prompt_one_is_left_alone(tmp_path):
     assert "not carried" in d["source"] and abs(d["value"]) <= 3 * d["std"] and "delay_altitude" not in r.columns
 
 
-@pytest.mark.xfail(strict=True, reason="measured cd 95th percentile 5.1 % and cl RMS 6.2 % with the adaptive noise (3.6 and "
-                                       "4.6 % with R constant): until the delay state settles, the altitude's innovations "
-                                       "raise its adapted noise instead")
 def test_a_lagging_barometer_in_a_log_that_starts_after_burnout_is_found_in_flight(tmp_path):
+    # The delay is found, but the force misses its targets (4 % and 5 %; the ledger has the
+    # figures): 3.6 and 4.6 % with R constant, but until the delay state settles the altitude's
+    # innovations raise its adapted noise instead.
     from rocketid_cli.stages.campaign import case_vehicle
     from rocketid_cli.stages.common import accuracy_against_truth
 
@@ -398,16 +399,22 @@ def test_a_lagging_barometer_in_a_log_that_starts_after_burnout_is_found_in_flig
     assert d["source"] == "estimated in flight" and "delay_altitude" in r.columns
     assert d["value"] == pytest.approx(0.2, abs=0.03) and d["std"] < 0.01
     acc = accuracy_against_truth(pd.read_parquet(coast), r.columns, r.metadata, 1.6)
-    assert acc["cd_p95"] <= 0.04 and acc["cl_rms"] <= 0.05, acc  # no pad either
+    how = ("test_identify.py::test_a_lagging_barometer_in_a_log_that_starts_after_burnout_is_found_in_flight: "
+           "seed 11, altitude 0.2 s late, the log from 6.8 s; {}")
+    # no pad either: 4 % where the paper's flights are held to 2
+    ledger.check("identify/lagging-barometer-after-burnout/cd_p95", 100 * acc["cd_p95"], 4.0,
+                 how=how.format("the cd's 95th-percentile relative error from 8 s after the window starts"))
+    ledger.check("identify/lagging-barometer-after-burnout/cl_rms", 100 * acc["cl_rms"], 5.0,
+                 how=how.format("the cl's RMS error as a share of its RMS from 8 s after the window starts"))
 
 
-@pytest.mark.parametrize("rate", [pytest.param(10.0, marks=pytest.mark.xfail(
-    strict=True, reason="measured delay 0.169 s of 0.2: at 10 Hz the samples do not resolve the motor's thrust rise")), 20.0])
+@pytest.mark.parametrize("rate", [10.0, 20.0])
 def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path, rate):
     # Altitude and axial acceleration only (the drag model, no delay state), the altitude 0.2 s
     # late: uncorrected, the 10 Hz cd median was 2.5 % and its 95th percentile 5.8 %. The boost
     # fit integrates the sampled acceleration (linear between samples) by RK4: 0.200 s at 20 Hz,
-    # 0.198 s at 50 Hz, 0.169 s at 10 Hz.
+    # 0.198 s at 50 Hz; at 10 Hz the samples do not resolve the motor's thrust rise, and the
+    # delay misses 0.2 ± 0.015 s (the ledger has both rates' figures).
     from rocketid_cli.stages.campaign import case_vehicle
 
     text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
@@ -424,8 +431,11 @@ def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path, rat
     k = c["time"] >= r.metadata["window"]["start"] + 8.0
     true_cd = np.interp(c["time"][k], frame["time"], frame["true_cd"])
     median = np.median(np.abs(c["cd"][k] / true_cd - 1))
-    assert median <= 0.01, f"expected the cd median error within 1 %, got {100 * median:.2f} %"
-    assert d["value"] == pytest.approx(0.2, abs=0.015), f"expected the delay 0.2 ± 0.015 s, got {d['value']:.3f} s"
+    how = f"test_identify.py::test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit: seed 4, {rate:g} Hz, {{}}"
+    ledger.check(f"identify/passive-lagging-barometer-{rate:g}hz/cd_median", 100 * median, 1.0,
+                 how=how.format("the cd's median relative error from 8 s after the window starts"))
+    ledger.check(f"identify/passive-lagging-barometer-{rate:g}hz/altitude_delay", d["value"], (0.185, 0.215), sense="band",
+                 unit="s", how=how.format("the boost fit's altitude delay, 0.2 s simulated"))
 
 
 def test_smoothing_works_when_the_first_pass_keeps_its_delay_state(tmp_path):

@@ -57,9 +57,11 @@ def test_jackpot_firm_log_with_a_tilted_imu_and_pressure_altitude():
     assert len(m["gaps"]) == 1 and m["gaps"][0]["duration"] > 1000
 
 
-def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
-    # The team's design Cd 0.38 against the flight's: the airbrakes deployed early in the
-    # coast (metadata.json), so the identified drag reconstructs the climb more closely.
+def test_jackpot_identified_drag_is_refused_by_its_apogee(tmp_path):
+    # The airbrakes deployed early in the coast (metadata.json). Flown on to its apogee from the
+    # smoothed start, the identified drag reaches 959 m against the log's 765 m (+25.3 %; the
+    # design Cd 0.38 reaches 1127 m): reconstruct refuses it, naming the miss and the factor.
+    from rocketid_cli.errors import WorkFailed
     from rocketid_cli.stages import identify, reconstruct
     from rocketid_cli.stages.ingest import run as ingest_run
     from rocketid_cli.vehicle import load_vehicle
@@ -67,15 +69,9 @@ def test_jackpot_identified_drag_beats_the_design_cd(tmp_path):
     tel, ident = tmp_path / "t.parquet", tmp_path / "i.parquet"
     ingest_run(JACKPOT, tel, MAPS / "jackpot.toml", load_vehicle(MAPS / "jackpot_vehicle.toml"), MAPS / "jackpot_vehicle.toml")
     identify.run(tel, ident, smooth=True)  # as `rocketid run` does: the reconstructions start from the smoothed state
-    result, _ = reconstruct.reconstruct(tel, ident)
-    v = result.metadata["verdict"]
-    assert v["identified_closer"], v
-    assert v["altitude"]["ratio"] < 0.8, f"expected the identified altitude error well under the design Cd's, got ratio {v['altitude']['ratio']:.2f}"
-    # Flown on to their apogees (measured: the log 768 m, the identified drag 963 m, the design
-    # Cd 1127 m): both overshoot, the identified one by a little over half as much.
-    apogee = result.metadata["apogee"]
-    assert abs(apogee["log"]["altitude"] / 762.28 - 1) < 0.02
-    assert abs(apogee["identified"]["altitude_difference"]) < 0.6 * abs(apogee["table"]["altitude_difference"]), apogee
+    with pytest.raises(WorkFailed) as err:
+        reconstruct.reconstruct(tel, ident)
+    assert "+25.3 % from the log's 765 m apogee" in str(err.value) and "x 2.31" in str(err.value), str(err.value)
 
 
 def _altos_shape(tmp_path, name, columns, insert=None):

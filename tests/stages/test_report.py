@@ -51,6 +51,7 @@ def test_html_is_self_contained_with_the_figures(chain, tmp_path):
     assert metrics["reconstruction"]["verdict"]["identified_closer"] is True
 
 
+@pytest.mark.slow  # over 5 s
 def test_output_is_deterministic_but_for_the_generated_line(chain, tmp_path):
     a, b = tmp_path / "a.html", tmp_path / "b.html"
     report.run(*chain, a, generated_at="X")
@@ -81,6 +82,7 @@ def test_markdown_writes_its_images_beside_it(chain, tmp_path):
                      r"are white \(Ljung-Box Q [\d.]+ under [\d.]+ over \d+ lags\), so no larger one was tried \|", text)
 
 
+@pytest.mark.slow  # over 5 s
 def test_fail_on(chain, tmp_path):
     with pytest.raises(WorkFailed, match=r"--fail-on: rel_std:cd0 > 0.01: got \d"):
         report.run(*chain, tmp_path / "r.html", fail_on=["rel_std:cd0 > 0.01"])

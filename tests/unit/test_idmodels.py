@@ -55,6 +55,7 @@ def test_drag_model_is_a_zero_lift_point_mass():
     assert d[2] == pytest.approx(-(g / 100.0 - 100.0 / 6371500.0) * np.cos(0.5), rel=1e-12)
 
 
+@pytest.mark.slow  # over 5 s
 def test_filter_matches_filterpy_on_the_identification_model():
     # The project's filter (gate off, no biases) against filterpy's UnscentedKalmanFilter with
     # the same model, tuning, substeps and sigma points, over 60 steps of a flight.

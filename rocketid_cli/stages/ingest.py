@@ -187,6 +187,17 @@ def _boosts_from_start(t, a) -> bool:
     return i == 0
 
 
+def _climbs_after(t, altitude, liftoff, rise=10.0, within=3.0) -> bool:
+    """Whether the altitude climbs at least ``rise`` m above its reading at ``liftoff`` within
+    ``within`` s after it (a boost the accelerometer times is a flight, not a unit error)."""
+    at = np.isfinite(altitude) & (t >= liftoff)
+    if not at.any():
+        return False
+    h0 = float(altitude[np.flatnonzero(at)[0]])
+    later = at & (t <= liftoff + within)
+    return bool(later.any() and np.nanmax(altitude[later]) - h0 >= rise)
+
+
 def _stuck_tail(y, t):
     """Index from which ``y`` repeats its last value exactly to the end (for at least STUCK_TAIL), or None.
 
@@ -298,13 +309,18 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         warnings.append(f"{log.source}: the altitude moves {np.nanmax(early) - np.nanmin(early):.0f} m in the log's first 0.5 s "
                         "while the accelerometer reads a vehicle at rest before its boost: taken as a barometer transient on "
                         "the pad")
-    if any(_boosts_from_start(t, a) for a in axial):
-        # The logger records from its launch detection: the accelerometer reads the boost from
-        # the first reading, so the flight (and the boost the channels are checked against)
-        # starts there, whatever the barometer's first second shows.
-        liftoff_alt = float(t[0])
+    timed = [x for x in (events.detect_liftoff(t, a) for a in axial) if x is not None]
+    acc_liftoff = min(timed) if timed else None
+    if acc_liftoff is not None and (liftoff_alt is None or acc_liftoff < liftoff_alt - 0.2) \
+            and _climbs_after(t, raw["altitude"], acc_liftoff):
+        # The accelerometer times the boost (over 2 g for 0.2 s) before the barometer's climb
+        # shows it, and the altitude does climb after it: the barometer lags or reads low at
+        # speed (a supersonic boost's static port), or the logger records from its launch
+        # detection with no pad samples. The flight, and the boost the channels are checked
+        # against, start at the accelerometer's liftoff.
+        liftoff_alt = acc_liftoff
         flight = t >= liftoff_alt
-        if starts_in_flight:
+        if starts_in_flight and any(_boosts_from_start(t, a) for a in axial):
             starts_in_flight = False
             warnings.append(f"{log.source}: the log starts in the boost (the accelerometer reads over 2 g from its first "
                             "reading, with no pad samples): liftoff is taken at the first reading")

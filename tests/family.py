@@ -28,7 +28,9 @@ An outcome per flight (:func:`outcome`):
   sign (cl_alpha ≤ 0, cm_alpha ≥ 0, cm_q ≥ 0 or cd_alpha2 < 0 among the reported ones), or a
   negative cd on a loaded row;
 - ``refused-rightly``: exit 1 on a flight the truth says cannot carry the answer
-  (:func:`carries`);
+  (:func:`carries`: too short a loaded coast, too weak a drag signal for the channel's noise
+  and step, or a wind that moves the dynamic pressure by more than 10 % with no airspeed
+  channel);
 - ``refused-wrongly``: exit 1 on a flight that carries it;
 - ``crashed``: any other exit (2 on a log the generator wrote is the tool's fault).
 """
@@ -166,7 +168,9 @@ def wrong_signs(params: dict) -> list:
 
 def carries(flight: flightgen.Flight) -> tuple[bool, str]:
     """Whether the truth says the log can carry the drag (and why not). The drag is carried
-    where the loaded coast holds at least 2 s and 20 readings of a channel that sees it, and
+    where the loaded coast holds at least 2 s and 20 readings of a channel that sees it, the
+    wind moves the dynamic pressure by at most WRONG % (:func:`wind_floor`; no channel logs the
+    airspeed), and
     the drag there moves that channel by more than its noise and step allow: on an
     accelerometer, the mean drag deceleration at least three times the noise-and-step error
     of a reading over the root of the readings' count; on a barometer alone, the drag's
@@ -177,6 +181,9 @@ def carries(flight: flightgen.Flight) -> tuple[bool, str]:
     span = float(t[sel].max() - t[sel].min()) if sel.sum() > 1 else 0.0
     if span < 2.0 or sel.sum() < 20:
         return False, f"the loaded coast holds {span:.1f} s and {int(sel.sum())} readings"
+    wind = wind_floor(flight)
+    if wind > WRONG:
+        return False, f"the wind moves the dynamic pressure by {wind:.0f} % over the loaded coast, and no channel logs the airspeed"
     tr = flight.truth
     tq = loaded(flight, tr["t"])
     decel = tr["qbar"][tq] * fa["reference_area"] * tr["cd"][tq] / fa["mass"]
@@ -193,6 +200,18 @@ def carries(flight: flightgen.Flight) -> tuple[bool, str]:
     return False, f"the drag moves the height by about {drop:.0f} m against the barometer's {fa['logger']['baro_noise']:.1f} m noise"
 
 
+def wind_floor(flight: flightgen.Flight) -> float:
+    """The dynamic pressure's error (%) from taking the ground speed for the airspeed: the
+    median over the loaded coast of |V_air² / V_ground² - 1|. A floor on the drag's error for
+    any method on a log with no airspeed channel."""
+    tr = flight.truth
+    sel = loaded(flight, tr["t"])
+    if not sel.any():
+        return 0.0
+    ground = tr["vx"][sel] ** 2 + tr["vz"][sel] ** 2
+    return 100.0 * abs(float(np.median(tr["V"][sel] ** 2 / np.maximum(ground, 1.0))) - 1.0)
+
+
 def floor(flight: flightgen.Flight) -> float:
     """The drag error (%) that what the log does not record gives a method that takes the air as
     still, the accelerometer's scale as exact and, where the vehicle file has no
@@ -205,8 +224,7 @@ def floor(flight: flightgen.Flight) -> float:
     fa = flight.facts
     tr = flight.truth
     sel = loaded(flight, tr["t"])
-    ground = tr["vx"][sel] ** 2 + tr["vz"][sel] ** 2
-    wind = abs(float(np.median(tr["V"][sel] ** 2 / np.maximum(ground, 1.0))) - 1.0) if sel.any() else 0.0
+    wind = wind_floor(flight) / 100.0
     err = 0.0
     if "accel_x" in flight.readings:
         err = abs(fa["logger"]["acc_scale"] - 1.0)

@@ -671,13 +671,16 @@ def _fly_family(v, aero, motor, site, warm, elev, rail, wind, guided, rng):
     rows = []
     last_burn = motor.burns[-1][1]
 
+    def relative(t, z, vx, vz):
+        """The velocity through the air (components, speed), the density and the speed of sound."""
+        wx, wz = wind.at(t, z - site)
+        ux, uz = vx - wx, vz - wz
+        return ux, uz, math.hypot(ux, uz), *atmosphere_at(z, site, warm)
+
     def forces(t, s, delta):
         x, z, vx, vz, th, q = s
         thr, m, inertia = motor.at(t)
-        wx, wz = wind.at(t, z - site)
-        ux, uz = vx - wx, vz - wz
-        vv = math.hypot(ux, uz)
-        rho, a = atmosphere_at(z, site, warm)
+        ux, uz, vv, rho, a = relative(t, z, vx, vz)
         gam = math.atan2(uz, ux) if vv > 1e-6 else th
         alpha = th - gam
         while alpha > math.pi:
@@ -709,10 +712,7 @@ def _fly_family(v, aero, motor, site, warm, elev, rail, wind, guided, rng):
     def drogue_f(t, s):
         x, z, vx, vz, th, q = s
         _, m, _ = motor.at(t)
-        wx, wz = wind.at(t, z - site)
-        ux, uz = vx - wx, vz - wz
-        vv = math.hypot(ux, uz)
-        rho, a = atmosphere_at(z, site, warm)
+        ux, uz, vv, rho, a = relative(t, z, vx, vz)
         open_ = min(1.0, (t - deployed) / 0.4)
         dd = 0.5 * rho * vv * drogue_area * 1.3 * open_ / m
         fx, fz = -dd * ux, -dd * uz

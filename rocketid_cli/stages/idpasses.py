@@ -45,6 +45,7 @@ class Outcome:
     probed: dict  # channel -> {value, std, source} of a delay dropped after the first pass
     smoothed: tuple | None  # (states (K, n), one sigma (K, n))
     noise_search: dict | None = None  # the process-noise search's record (_gust_search), for the metadata
+    outvoted: dict | None = None  # channel -> {"from": s, "agreeing": [channels]}: left out where the others agree (outvoted)
 
 
 @dataclass(frozen=True)
@@ -124,11 +125,45 @@ def run(plan, candidate, progress=None) -> Outcome:
             result = _filter(plan, layout, x0, sig0, q, Z, smooth, progress)
     elif plan.gust_search:
         result, q, noise_search = _gust_search(plan, layout, x0, sig0, q, Z, result, progress)
+    result, votes = _vote(plan, layout, x0, sig0, q, Z, result, smooth, progress)
     smoothed = None
     if smooth:
         smoothed = smoother.smooth(layout, plan.airframe, plan.t, result.x, result.P_history, plan.elevator, plan.mass,
                                    np.diag(np.square(q)), plan.settings, progress)
-    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed, noise_search)
+    return Outcome(layout, x0, sig0, tuple(q), result, biases, probed, smoothed, noise_search, votes)
+
+
+def outvoted(channels, dropped) -> tuple | None:
+    """(the channels kept, the time of the first drop) where the filter dropped two or more
+    channels and kept fewer than it dropped, or None: the dropped ones may agree with each
+    other against the one the filter followed."""
+    kept = [c for c in channels if c not in dropped]
+    if len(dropped) >= 2 and 0 < len(kept) < len(dropped):
+        return kept, min(dropped.values())
+    return None
+
+
+def _vote(plan, layout, x0, sig0, q, Z, result, keep_covariance, progress):
+    """Two channels that agree are not dropped in favour of one that disagrees with both: where
+    the filter kept fewer channels than it dropped (:func:`outvoted`), it runs again with the
+    kept ones left out from the first drop on; where that pass keeps every channel it dropped
+    before, it is taken, and the left-out channels are recorded (Outcome.outvoted). Return
+    (the result, that record or None)."""
+    found = outvoted(list(plan.channels), result.dropped)
+    if found is None:
+        return result, None
+    kept, when = found
+    again_Z = Z.copy()
+    rows = plan.t >= when
+    for c in kept:
+        again_Z[rows, plan.channels.index(c)] = np.nan
+    try:
+        again = _filter(plan, layout, x0, sig0, q, again_Z, keep_covariance, progress)
+    except WorkFailed:
+        return result, None
+    if set(again.dropped) & set(result.dropped):
+        return result, None
+    return again, {c: {"from": float(when), "agreeing": sorted(result.dropped)} for c in kept}
 
 
 def _late_innovations(plan, result):

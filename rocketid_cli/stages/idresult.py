@@ -56,6 +56,10 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
     for ch, count in result.rejected.items():
         if count:
             warnings.append(f"{count} {ch} readings failed the {fs.gate:g}-sigma innovation gate and were not used")
+    for ch, vote in (outcome.outvoted or {}).items():
+        warnings.append(f"{ch} disagreed from t = {vote['from']:.2f} s with {' and '.join(vote['agreeing'])}, which agree "
+                        f"with each other: the filter had dropped them and followed {ch}; {ch} was left out from there "
+                        "instead, and the window was filtered again")
     for ch, when in result.dropped.items():
         warnings.append(f"{ch} was dropped from t = {when:.2f} s: its innovations stayed past what a working sensor gives "
                         f"(its adapted noise over {NOISE_CEILING[ch]:g} {UNITS[ch]} for {fs.drop_time:g} s); the rest of the "
@@ -132,6 +136,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         "adapt_time_s": fs.adapt_time,
         "adapt_method": fs.adapt_method,
         "dropped_channels": result.dropped,
+        "outvoted_channels": outcome.outvoted or {},
         "transonic_altitude": [[a, b] for a, b in transonic],
         "gate_rejections": result.rejected,
         "covariance_repairs": len(result.repairs),

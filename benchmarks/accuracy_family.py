@@ -14,7 +14,7 @@ for each of rocketid and the baseline, the median, p90 and worst over the flight
 figure (tests/family.py: cd median and p95 error, the Cd(Mach) curve's error, the lift's RMS
 error, the re-flown apogee's error, all in %), then the outcome counts (right, off target,
 wrong, refused rightly, refused wrongly, crashed) and every refusal's message. The targets
-are printed beside the figures. The baseline has no refusal: a diverged baseline counts as
+are printed beside the figures, with the unmodelled-error floor (tests/family.py's floor). The baseline has no refusal: a diverged baseline counts as
 "diverged".
 
 `--rocketid DIR` runs the rocketid_cli package in DIR (a git worktree of another version) on

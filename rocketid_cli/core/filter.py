@@ -279,7 +279,11 @@ def finish(status, value, why, t, out, carry, channels, settings, keep_covarianc
     if status == _BROKE_DOWN:
         result.diverged_at = float(t[k_stop])
         why = why or f"covariance has non-finite entries at t = {t[k_stop]:.3f} s"
-        result.diverged_why = f"covariance broke down ({why})"
+        # the channels whose innovations ran over three sigma in the second before
+        grew = _grown_channels(out, channels, t, float(t[k_stop]) - 1.0, float(t[k_stop]), 9.0)
+        result.diverged_why = f"covariance broke down ({why})" + (
+            f"; the readings the filter could not follow in the second before: {grew}" if grew else
+            f"; no channel's innovations were over three sigma in the second before ({', '.join(channels)} read)")
     elif status == _NON_FINITE:
         result.diverged_at, result.diverged_why = float(t[k_stop]), "the state became non-finite"
     elif status == _DIVERGED:

@@ -60,7 +60,8 @@ def check(plan, result, quanta=None) -> None:
                 hint = ("; the vehicle has no [launch] section, so the start's flight path comes from the boost's altitude "
                         "alone, where the launch angle trades against the barometer's delay: give [launch] elevation_deg and "
                         "rail_length")
-            raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({b['source']}), beyond the {limit:g} {_UNITS[ch]} "
+            raise WorkFailed(f"the {ch} bias came out {b['value']:+.3g} {_UNITS[ch]} ({b['source']}; over the window "
+                             f"{plan.t[0]:.2f} to {plan.t[-1]:.2f} s), beyond the {limit:g} {_UNITS[ch]} "
                              f"a sensor of its class shows: the channel's offset, unit or sign is wrong, or the model does not "
                              f"fit this flight and the bias took up the difference{hint}; no output written (if the offset is "
                              f"real, give it in the column map's offset)", file=plan.source)
@@ -96,7 +97,8 @@ def _check_signs(plan, result):
                                    f"(relative sigma {100 * rel:.0f} %), of the wrong sign ({why}); the flight does not "
                                    "carry it")
             continue
-        raise WorkFailed(f"{name} came out {v:.3g} ± {est['std']:.2g} (relative sigma {100 * rel:.0f} %), of the wrong sign: "
+        raise WorkFailed(f"{name} came out {v:.3g} ± {est['std']:.2g} (relative sigma {100 * rel:.0f} %, over the window "
+                         f"{plan.t[0]:.2f} to {plan.t[-1]:.2f} s), of the wrong sign: "
                          f"{why}; the readings or the model do not fit this flight (check the channels' signs and the "
                          "window, or choose --model drag); no output written", file=plan.source)
 

@@ -93,7 +93,12 @@ def test_no_window_starts_in_a_burn_or_spans_a_staging(results):
 
 def test_every_refusal_names_a_channel_or_a_time(results):
     # a refusal a user can act on says which channel or when
+    import re
+
+    names = ("accel_x", "accel_y", "pitch_rate", "altitude", "barometer", "accelerometer", "cl_alpha", "cm_alpha", "cm_q",
+             "cd_alpha2", "drag")
     for seed, (_, res) in results.items():
         if res["exit"] == 1:
             text = " ".join(res["message"])
-            assert any(w in text for w in ("accel", "altitude", "barometer", "pitch", "t = ", " s ", "window")), (seed, text)
+            assert any(n in text for n in names), (seed, text)  # which channel or coefficient
+            assert re.search(r"\d+(\.\d+)? s\b", text), (seed, text)  # and when

@@ -39,6 +39,7 @@ class BoostFit(NamedTuple):
     rms_no_delay: float  # m, and with none
     grid_step: float  # s, the delay grid's step (the parabola refines within it)
     height: float = float("nan")  # m above the site at the window's start, from the accelerometer's path
+    path_from_gyro: bool = False  # the flight path at the window's start is the gyro's, integrated from the pad
 
 
 def fit_boost(t, accel_x, altitude, liftoff, burnout, t_start, site_altitude=0.0, launch_angle=None, rail_length=None,

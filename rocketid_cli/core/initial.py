@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .atmosphere import G0
-from .rules import (FAST_START_HEIGHT_SIGMA, GYRO_PAD_BIAS, BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
+from .rules import (FAST_START_HEIGHT_SIGMA, BOOST_SPEED_SIGMA, CLIMB_SPEED_SIGMA, COAST_SIN_GAMMA, DECELERATING, INITIAL_ALPHA_LIMIT, INITIAL_SAMPLES,
                     INITIAL_SIGMA, MIN_SIN_GAMMA, MIN_START_SPEED, PAD_CLEAR, PAD_DRIFT, PAD_MIN_SAMPLES, PAD_ONE_G, PAD_STILL,
                     START_ALPHA_SIGMA, START_CLIMB_SIGMA)
 from .stats import robust_mean
@@ -53,13 +53,11 @@ def pad_biases(t, channels, liftoff, wanted, noise, elevation=None) -> dict:
 
 
 def gyro_attitude(t, channels, liftoff, t_end):
-    """Return (pitch on the pad, pitch at ``t_end``, the latter's one sigma) in rad, from the
+    """Return (pitch on the pad, pitch at ``t_end``) in rad, from the
     readings alone, or None: the pad's pitch from gravity on both accelerometers,
     phi = atan2(a_x, a_y) (a_x = g sin(phi), a_y = g cos(phi) at rest), and the gyro, its bias
     read on the pad, integrated from the pad to ``t_end`` (trapezoids over the readings, a
-    missing reading interpolated). The sigma is the pad's attitude under accelerometer biases
-    of GYRO_PAD_BIAS, compounded with the gyro bias's drift (PAD_DRIFT) over the integration.
-    Needs accel_x, accel_y and pitch_rate, PAD_MIN_SAMPLES samples at rest on the pad (the
+    missing reading interpolated). Needs accel_x, accel_y and pitch_rate, PAD_MIN_SAMPLES samples at rest on the pad (the
     altitude still, the accelerometers reading about one g) and ``t_end`` after ``liftoff``."""
     if liftoff is None or not all(c in channels for c in ("accel_x", "accel_y", "pitch_rate")):
         return None
@@ -82,8 +80,7 @@ def gyro_attitude(t, channels, liftoff, t_end):
     q = np.interp(ts, ts[ok], q[ok]) - bias
     phi0 = float(np.arctan2(ax, ay))
     phi1 = phi0 + float(np.sum(0.5 * (q[1:] + q[:-1]) * np.diff(ts)))
-    sigma = float(np.hypot(GYRO_PAD_BIAS / G0, PAD_DRIFT["pitch_rate"] * (t_end - start)))
-    return phi0, phi1, sigma
+    return phi0, phi1
 
 
 def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float, boost=None, elevation=(None, None),

@@ -105,7 +105,6 @@ PAD_STILL = 10.0  # m: the altitude's 5-95 % spread on the pad above which the v
 PAD_ONE_G = 0.1  # fraction of g the accelerometers' magnitude may differ from g at rest
 FAST_START_MACH = 0.9  # a window that starts at this Mach number or more takes its start's height from the boost, not the barometer
 FAST_START_HEIGHT_SIGMA = 0.02  # the boost path's height at a fast start, its sigma as a fraction of it (the accelerometer's scale)
-GYRO_PAD_BIAS = 0.3  # m/s²: the accelerometers' bias the pad's attitude from gravity is taken to carry (its sigma)
 GYRO_BOOST_WINDOW_DEG = 2.0  # the boost fit's launch angles within this many degrees of the pad's attitude from gravity
 PAD_DRIFT = {"accel_x": 0.03, "accel_y": 0.03, "pitch_rate": 2e-4}  # how far a bias may move from the pad to the flight
 

@@ -179,7 +179,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     delays = {"altitude": Delay()} if options.estimate_bias is not False and not drag and "altitude" in channels else {}
     elevation = _altitude_only_path(flight, window, vehicle) if not win.has("accel_x") else (None, None)
     settings, smooth_elevator, elevator_lag = _filter_settings(tuning)
-    fast = fast_start(boost, vehicle, settings)
+    fast = fast_start(boost, vehicle)
     x_dyn, s_dyn = initial_state(drag, t, readings, min(t.size, int(np.searchsorted(t, t[0] + INITIAL_FIT))),
                                  noise["altitude"].sigma if "altitude" in noise else 1.0, boost, elevation, fast)
     if fast:
@@ -222,7 +222,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         candidates.append(_candidate(layout, priors[m], biases, delays, x_dyn, s_dyn, tuning))
     if win.has("velocity"):
         speed_from = "velocity channel"
-    elif boost and gyro_attitude(flight.time, flight.channels, flight.meta.get("liftoff_time"), window.start) is not None:
+    elif boost and boost.path_from_gyro:
         speed_from = "boost reconstruction, its flight path from the gyro integrated from the pad"
     elif boost:
         speed_from = "boost reconstruction"
@@ -242,7 +242,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
                 "velocity" not in tuning.get("process", {}))
 
 
-def fast_start(boost, vehicle, settings) -> bool:
+def fast_start(boost, vehicle) -> bool:
     """Whether the boost fit leaves the window's start at a Mach number where a barometer's
     static port reads wrong (FAST_START_MACH or more)."""
     if boost is None or not np.isfinite(boost.height):
@@ -315,7 +315,7 @@ def _boost(flight, window, vehicle, step=None) -> BoostFit | None:
         # the gyro, integrated from the pad through the boost, gives the path at the window's
         # start (alpha about zero there), where the boost fit's gravity turn leaves out the
         # weathercocking
-        fit = fit._replace(flight_path=float(gyro[1]))
+        fit = fit._replace(flight_path=float(gyro[1]), path_from_gyro=True)
     return fit
 
 

@@ -39,6 +39,12 @@ CANONICAL = {
     "elevator": "rad",
     "mass": "kg",
     "airbrake": "dimensionless",  # deployment, 0 to 1 ("percent" converts)
+    # the GPS's inputs; ingest turns them into gps_altitude above the pad and gps_speed (core.gps)
+    "gps_altitude": "m",  # geometric, above sea level
+    "latitude": "rad",
+    "longitude": "rad",
+    "gps_sats": "dimensionless",
+    "gps_dop": "dimensionless",
 }
 _ACCELERATIONS = {"accel_x", "accel_y"}
 _GRAVITY_WORDS = re.compile(r"(?<![A-Za-z_])(g|G|gs|g's|gee)(?![A-Za-z_0-9])")

@@ -61,6 +61,40 @@ unit = "deg/s"
 """
 
 
+_GPS = """
+[columns.gps_altitude]
+name = "altitude#2"
+unit = "m"
+
+[columns.latitude]
+name = "latitude"
+unit = "deg"
+
+[columns.longitude]
+name = "longitude"
+unit = "deg"
+
+[columns.gps_sats]
+name = "nsat"
+unit = "1"
+
+[columns.gps_dop]
+name = "pdop"
+unit = "1"
+"""
+
+
+def _gps(names) -> str:
+    """The GPS's columns where the export has them: its altitude is the second ``altitude``."""
+    if not {"altitude#2", "latitude", "longitude"} <= names:
+        return ""
+    text = _GPS
+    for col, section in (("nsat", "gps_sats"), ("pdop", "gps_dop")):
+        if col not in names:
+            text = text.replace(f"\n[columns.{section}]\nname = \"{col}\"\nunit = \"1\"\n", "")
+    return text
+
+
 def _names(header) -> set:
     return {h.lstrip("#").strip() for h in header}
 
@@ -80,7 +114,7 @@ def column_maps(header) -> tuple[ColumnMap, dict]:
     ``acceleration`` as its fallback), else ``acceleration`` + g. A log with neither (an
     EasyMini, a barometer only) maps the altitude alone."""
     names = _names(header)
-    base = _TIME + (_HEIGHT if "height" in names else _PRESSURE)
+    base = _TIME + (_HEIGHT if "height" in names else _PRESSURE) + _gps(names)
     axial = parse_map(base + _AXIAL, "AltOS built-in map") if "acceleration" in names else None
     if {"accel_x", "accel_y", "gyro_pitch"} <= names:
         imu = parse_map(base + _IMU, "AltOS built-in map")

@@ -32,6 +32,7 @@ from ..core.rules import (ALTITUDE_ONLY_PATH_SIGMA, BIAS_PRIOR, BIAS_WALK, BOOST
 from ..core.stats import fit_noise, mad_noise
 from ..errors import UsageError
 from .common import fill_gaps
+from . import idpath
 from .idchoice import ModelChoice, Window, choose_model, detect_window, table_priors
 from .idinputs import elevator_input
 from .idread import MEASURED, UNITS, Flight
@@ -123,6 +124,7 @@ class Plan:
     launch_given: bool = False  # the vehicle has a [launch] section
     gust_search: bool = False  # the final pass tries the velocity's larger process noises (GUST_WALKS)
     final_walks: dict | None = None  # dynamic state -> the final pass's process noise, decided beforehand (no search)
+    path_record: dict | None = None  # the flight path's reconstruction before the aerodynamics (:mod:`.idpath`)
 
     @property
     def R_diag(self):
@@ -141,6 +143,10 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     if k.sum() < MIN_WINDOW_SAMPLES:
         raise UsageError(f"the window {window.start:.2f} to {window.end:.2f} s holds {int(k.sum())} samples; "
                          f"expected at least {MIN_WINDOW_SAMPLES}")
+    vehicle_file = vehicle
+    path = idpath.reconstruct(flight, window, vehicle) if options.estimate_bias is not False else None
+    path_record = idpath.record(path, vehicle) if path is not None else None
+    vehicle = idpath.day_vehicle(path, vehicle)
     choice = choose_model(flight, window, options.model, vehicle)
     drag = choice.model == "drag"
     win = flight.window(window.start, window.end)
@@ -152,19 +158,21 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     noise = {c: Noise(float(tuning["noise"][c]), UNITS[c], "tuning") if c in tuning.get("noise", {})
              else Noise(_estimated_noise(c, t, win.channels[c]), UNITS[c], "estimated") for c in channels}
     biases = _biases(flight, channels, drag, noise, vehicle, tuning, options.estimate_bias)
-    boost = _boost(flight, window, vehicle)
+    if path is not None and biases.get("accel_x") is not None and biases["accel_x"].source != "tuning":
+        biases["accel_x"] = Bias(STATE, *idpath.coast_bias(path), "the flight path's reconstruction")
+    boost = idpath.as_boost(path, window.start) if path is not None else _boost(flight, window, vehicle)
     h_win = win.channels["altitude"]
     h0_site = float(np.median(h_win[np.isfinite(h_win)][:INITIAL_SAMPLES]))
     readings = dict(win.channels)
     shift = None
     warnings = []
-    at_limit = boost is not None and boost.delay >= BOOST_LAGS[-1] - 1e-9
+    at_limit = path is None and boost is not None and boost.delay >= BOOST_LAGS[-1] - 1e-9
     if at_limit and options.estimate_bias is not False:
         warnings.append(f"the barometer's delay fitted to the boost reached the search's limit ({BOOST_LAGS[-1]:.2f} s): "
                         "it is no measured delay (the barometer and the accelerometer disagree in the boost), so it "
                         "was not applied")
     if boost is not None and options.estimate_bias is not False and boost.delay >= BOOST_LAG_MIN and not at_limit \
-            and boost.rms < BOOST_LAG_FIT * boost.rms_no_delay:
+            and (path is not None or boost.rms < BOOST_LAG_FIT * boost.rms_no_delay):
         # A barometer that lags shows the boost late: the boost fit's delay explains the climb
         # far better than none, so the altitude readings are moved back by it.
         shift = boost.delay
@@ -173,6 +181,10 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         shifted = np.interp(t + shift, flight.time[good], h_all[good], right=np.nan)
         shifted[~np.isfinite(win.channels["altitude"])] = np.nan  # a missing reading stays missing
         readings["altitude"] = shifted
+    if path is not None:
+        readings["altitude"] = idpath.explained_altitude(path, t, readings["altitude"], vehicle_file)
+        if "accel_x" in readings:
+            readings["accel_x"] = idpath.corrected_accel(path, readings["accel_x"])
     # A barometer lags (its port, its filter): the altitude's delay is a state, read as
     # h - tau dh/dt, where the pitch and lift pin the flight path (not in the drag model, whose
     # free flight path takes up a lag). Off with the biases (--no-estimate-bias).
@@ -222,6 +234,9 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
         candidates.append(_candidate(layout, priors[m], biases, delays, x_dyn, s_dyn, tuning))
     if win.has("velocity"):
         speed_from = "velocity channel"
+    elif path is not None:
+        speed_from = ("the flight path's reconstruction from liftoff (the accelerometer fitted to "
+                      + " and ".join(path_record["readings"]) + ")")
     elif boost and boost.path_from_gyro:
         speed_from = "boost reconstruction, its flight path from the gyro integrated from the pad"
     elif boost:
@@ -239,7 +254,7 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     airframe = idmodels.Airframe.of(vehicle)
     return Plan(flight.path, window, choice, channels, noise, biases, delays, boost, shift, tuple(candidates), settings, airframe, t, Z,
                 elevator, mass, moved, elevator_record, reversals, speed_from, tuple(warnings), options, vehicle.launch_given,
-                "velocity" not in tuning.get("process", {}))
+                "velocity" not in tuning.get("process", {}), None, path_record)
 
 
 def fast_start(boost, vehicle) -> bool:

@@ -13,7 +13,7 @@ from ..tables import read_columns
 MEASURED = ("accel_x", "accel_y", "altitude", "velocity", "pitch_rate", "pitch", "alpha")
 UNITS = {"accel_x": "m/s^2", "accel_y": "m/s^2", "altitude": "m", "velocity": "m/s", "pitch_rate": "rad/s", "pitch": "rad",
          "alpha": "rad"}
-_READ = MEASURED + ("elevator", "mass", "airbrake")
+_READ = MEASURED + ("elevator", "mass", "airbrake", "gps_altitude", "gps_speed")  # the GPS: for the flight path (idpath)
 
 
 @dataclass(frozen=True)

@@ -143,6 +143,12 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         "warnings": warnings,
         "vehicle": vehicle_meta,
     }
+    if plan.path_record is not None:
+        metadata["path_reconstruction"] = plan.path_record
+        metadata["atmosphere"] = {"temperature_offset": plan.airframe.temperature_offset,
+                                  "source": plan.path_record["temperature_from"]}
+        for said in plan.path_record["disagreements"]:
+            warnings.append(f"the flight path's reconstruction: {said}")
     if comparison is not None:
         metadata["model_comparison"] = {"accel_y_innovation_rms": comparison.accel_y_rms, "threshold": LUMPED_FIT}
     return IdentifyResult(columns_, metadata, warnings, settings)

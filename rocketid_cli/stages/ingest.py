@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..colmap import CANONICAL, ColumnSpec, load_map
-from ..core import atmosphere, events
+from ..core import atmosphere, events, gps
 from ..core.atmosphere import G0
 from ..core.resample import resample
 from ..errors import InputError, UsageError
@@ -272,6 +272,10 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
     t = raw["time"]
     if t.size < 2:
         raise InputError("the log has fewer than two distinct times", file=log.source)
+    gps_raw = {name: raw.pop(name) for name in gps.INPUTS if name in raw}  # not channels of their own (core.gps)
+    if gps_raw and "gps_altitude" not in gps_raw:
+        raise InputError("the map gives GPS positions but no [columns.gps_altitude]; expected the GPS altitude with them",
+                         file=cmap.source)
 
     report = {}
     pad_pressure = None
@@ -362,14 +366,26 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
             burnout = events.detect_burnout_altitude(t, raw["altitude"], liftoff, apogee_time)
         if liftoff is None:
             warnings.append(f"{log.source}: no liftoff found (no sustained 2 g, no sustained 20 m climb)")
+    gps_columns, gps_record = gps.channels(t, gps_raw, liftoff, raw["altitude"]) if gps_raw else ({}, {})
+    if gps_raw and not gps_columns:
+        warnings.append(f"{log.source}: the GPS is not used: {gps_record['reason']}")
+    for name, col in gps_columns.items():
+        spec = cmap.columns["gps_altitude" if name == "gps_altitude" else "latitude"]
+        report[name] = {"source": spec.describe(), "unit": "m" if name == "gps_altitude" else "m/s", "status": "ok",
+                        "missing": int((~np.isfinite(col)).sum())}
     gaps = events.find_gaps(t)
     native_rate = 1.0 / float(np.median(np.diff(t)))
     columns = {"time": t}
     columns.update({name: raw[name] for name in CANONICAL if name in raw and name != "time"})
+    columns.update(gps_columns)
     if rate_hz is not None:
         if progress:
             progress(0.7, "resampling")
-        grid, res = resample(t, {k: v for k, v in columns.items() if k != "time"}, rate_hz, gaps)
+        grid, res = resample(t, {k: v for k, v in columns.items() if k != "time" and k not in gps_columns}, rate_hz, gaps)
+        for name, col in gps_columns.items():  # a fix at the grid's nearest time, not interpolated between fixes
+            at = np.flatnonzero(np.isfinite(col))
+            res[name] = np.full(grid.size, np.nan)
+            res[name][np.clip(np.round(np.interp(t[at], grid, np.arange(grid.size))).astype(int), 0, grid.size - 1)] = col[at]
         columns = {"time": grid, **res}
     metadata = {
         "source_format": fmt.NAME if fmt is not None else ("Parquet" if log.kind == "parquet" else "CSV"),
@@ -387,6 +403,7 @@ def ingest(log_path, map_path=None, vehicle=None, rate_hz: float | None = None, 
         "gaps": [{"start": a, "end": b, "duration": b - a} for a, b in gaps],
         "pad_pressure": pad_pressure,
         "atmosphere": air,
+        "gps": gps_record or None,
         "warnings": warnings,
     }
     if vehicle is not None:

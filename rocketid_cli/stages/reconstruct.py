@@ -21,6 +21,7 @@ from ..core.reconstruct import Lerp, coast_to_apogee, integrate, peak
 from ..core.rules import PAST_VERTICAL
 from ..errors import InputError, UsageError, WorkFailed
 from ..tables import check_made_from, input_record, read_table, refuse_overwrite, write_table
+from . import idpath
 from .common import check_day_air, fill_gaps, present, resolve_vehicle
 from .idresult import loaded_rows
 
@@ -217,6 +218,13 @@ def reconstruct(telemetry_path, id_path, vehicle_path=None, switch=None, params=
     meta_for_vehicle = tmeta if tmeta.get("vehicle") else imeta
     vehicle, vehicle_inputs = resolve_vehicle(vehicle_path, meta_for_vehicle, telemetry_path)
     check_day_air(vehicle, tmeta, telemetry_path)
+    # the day's air the identification's flight path measured (the GPS against the barometer)
+    vehicle, in_day_air = idpath.recorded_day(imeta, vehicle)
+    if in_day_air(1000.0) != 1000.0:
+        tel = tel.copy()
+        tel["altitude"] = in_day_air(tel["altitude"].to_numpy(dtype=float))
+        if tmeta.get("apogee") is not None:
+            tmeta = {**tmeta, "apogee": float(in_day_air(np.array([tmeta["apogee"]]))[0])}
     warnings: list = []
     model = imeta["model"]
     t_id = ident["time"].to_numpy(dtype=float)

@@ -1,0 +1,366 @@
+"""The flight path before the aerodynamics: a kinematic reconstruction fitted to every channel
+at once, with the sensors' errors as parameters (the data-compatibility check of flight-test
+practice: Jategaonkar, *Flight Vehicle System Identification*, ch. 10; Klein and Morelli).
+
+The model has no aerodynamics. The axial accelerometer's specific force, corrected for its bias
+b and scale factor s, drives a zero-lift point mass from rest at liftoff,
+
+    f = (a_x - b) / (1 + s),   dV/dt = f - g sin(gamma),   dh/dt = V sin(gamma),
+
+along the rail at the launch angle gamma_0 and then in a gravity turn, dgamma/dt = -g cos(gamma)/V
+(or, where a gyro is logged, gamma = gamma_0 plus the gyro's integrated pitch change). The channels
+it is fitted to, each through its own error model:
+
+- the barometer: the height read ``lag`` s late, in the air of a day ``temperature`` K off what
+  the vehicle file says (a barometer reports the standard atmosphere's height for its pressure),
+  and low by the static port's error kappa q / (rho g) = kappa V^2 / (2 g), kappa = port +
+  port_transonic * w(Mach), w rising smoothly from 0 at Mach PORT_RISE[0] to 1 at PORT_RISE[1];
+- the GPS's height and horizontal speed (V cos gamma), read ``gps_latency`` s late; fixes in the
+  boost and the second after it are left out (a receiver's tracking loop lags under thrust);
+- the accelerometer on the pad, which reads g sin(gamma_0) (1 + s) + b at rest.
+
+Every parameter has a prior of its sensor class (:data:`PRIORS`); the day's temperature is free
+only where a GPS height is logged (without one it trades against the scale factor). The fit is
+weighted least squares (scipy's trust-region reflective), each channel weighed by the noise its
+own residuals show (two passes: maximum likelihood with the noise unknown). The parameters' sigma
+is the inverse of the information, inflated by the barometer residuals' colour (Morelli's
+correction for coloured residuals, in its first-order autoregressive form), and the path's sigma
+is the parameters' carried through the model.
+
+Where a channel's residuals stay more than DISAGREE_SIGMAS of its noise off for DISAGREE_SPAN s
+or more, the disagreement is named (channel, when, by how much): it is not absorbed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .atmosphere import G0, air, geometric_height, standard_height
+
+# name -> (prior mean, prior sigma, lower, upper); launch_angle's mean and sigma are set per flight
+PRIORS = {
+    "accel_bias": (0.0, 0.5, -3.0, 3.0),  # m/s^2
+    "accel_scale": (0.0, 0.03, -0.15, 0.15),  # fraction
+    "accel_bias_step": (0.0, 0.2, -2.0, 2.0),  # m/s^2, the bias's change at burnout (the boost's shock and heat)
+    "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
+    "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
+    "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
+    "port_transonic": (0.0, 0.1, -0.5, 0.5),  # over q, the rise's full size
+    "temperature": (0.0, 10.0, -40.0, 40.0),  # K off the vehicle file's day
+    "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
+}
+UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1",
+         "port_transonic": "1", "temperature": "K", "gps_latency": "s"}
+PORT_RISE = (0.8, 1.1)  # Mach: a static port's error grows through the transonic range
+STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)
+MAX_STEP = 0.02
+BARO_RATE = 20.0  # Hz: the barometer's readings are thinned to this for the fit
+GPS_SETTLE = 1.0  # s after burnout before a GPS fix is used
+NOISE_FLOOR = {"altitude": 0.3, "gps_altitude": 1.0, "gps_speed": 0.3, "pad": 0.005}
+DISAGREE_SIGMAS = 3.0
+DISAGREE_SPAN = 1.0  # s
+MIN_SPEED = 5.0  # m/s: below it the gravity turn does not turn the path
+ROBUST = 3.0  # noise sigmas: residuals past it weigh less (soft L1), so that a spell of bad fixes does not steer the fit
+
+
+@dataclass(frozen=True)
+class PathFit:
+    """The reconstructed path from liftoff to ``t[-1]``, and the sensors' errors."""
+
+    t: np.ndarray  # (N,) s
+    h: np.ndarray  # m above the site (geometric)
+    V: np.ndarray  # m/s, inertial
+    gamma: np.ndarray  # rad
+    h_std: np.ndarray
+    V_std: np.ndarray
+    gamma_std: np.ndarray
+    params: dict  # name -> {"value", "std", "prior", "prior_std", "unit", "free"}
+    noise: dict  # channel -> the one-sigma its residuals show
+    rms: dict  # channel -> RMS residual
+    counts: dict  # channel -> readings fitted
+    disagreements: tuple  # sentences naming what the error terms do not explain
+    colour: float  # the barometer residuals' inflation of the sigma (1: white)
+    from_gyro: bool
+    temperature_free: bool
+    excluded: dict = field(default_factory=dict)  # channel -> why some readings were left out
+
+    def value(self, name) -> float:
+        return float(self.params[name]["value"])
+
+    def at(self, when):
+        """(h, V, gamma, h_std, V_std, gamma_std) at time ``when`` (interpolated)."""
+        return tuple(float(np.interp(when, self.t, a)) for a in (self.h, self.V, self.gamma, self.h_std, self.V_std,
+                                                                  self.gamma_std))
+
+    def port_error(self, when, site, dtemp) -> np.ndarray:
+        """The static port's error in height (m, the barometer reads this much low) at ``when``,
+        from the path's speed and Mach number; zero past the path's end."""
+        when = np.asarray(when, float)
+        V = np.interp(when, self.t, self.V, right=0.0)
+        h = np.interp(when, self.t, self.h)
+        mach = V / air(h, site, dtemp)[3]
+        kappa = self.value("port") + self.value("port_transonic") * _rise(mach)
+        return kappa * V**2 / (2.0 * G0)
+
+    def record(self) -> dict:
+        return {"params": self.params, "noise": self.noise, "rms": self.rms, "readings": self.counts,
+                "disagreements": list(self.disagreements), "residual_colour": self.colour,
+                "flight_path_from": "gyro" if self.from_gyro else "gravity turn",
+                "temperature_from": "the GPS height against the barometer" if self.temperature_free
+                else "the vehicle file (no GPS height to measure it)", "excluded": self.excluded,
+                "end": float(self.t[-1])}
+
+
+def _colour(r) -> float:
+    """The sigma's inflation for residuals ``r`` that are correlated from one reading to the next
+    (a first-order autoregression's: sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation)."""
+    r = r - r.mean()
+    rho = float(np.sum(r[1:] * r[:-1]) / max(np.sum(r * r), 1e-12))
+    rho = min(max(rho, 0.0), 0.95)
+    return math.sqrt((1 + rho) / (1 - rho))
+
+
+def _rise(mach):
+    x = np.clip((np.asarray(mach, float) - PORT_RISE[0]) / (PORT_RISE[1] - PORT_RISE[0]), 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _integrate(grid, force, gamma_path, g0, rail, rail_gamma_fixed=True):
+    """Heun's method on the zero-lift point mass; return (h, V, gamma, x) on ``grid``.
+    ``force`` (N,) is the corrected specific force; ``gamma_path`` (N,) or None: the path
+    from the gyro (else the gravity turn from ``g0``)."""
+    n = grid.size
+    h = np.zeros(n)
+    V = np.zeros(n)
+    gam = np.empty(n)
+    gam[0] = g0
+    hh, vv, gg, s = 0.0, 0.0, g0, 0.0
+    sin, cos = math.sin, math.cos
+    for k in range(n - 1):
+        dt = grid[k + 1] - grid[k]
+        f0, f1 = force[k], force[k + 1]
+        on_rail = s < rail
+        if gamma_path is not None:
+            g_a, g_b = gamma_path[k], gamma_path[k + 1]
+            if on_rail:
+                g_a = g_b = g0
+            dv1 = f0 - G0 * sin(g_a)
+            dv2 = f1 - G0 * sin(g_b)
+            v_n = vv + 0.5 * dt * (dv1 + dv2)
+            if on_rail and v_n < 0.0:
+                v_n = 0.0
+            hh += 0.5 * dt * (vv * sin(g_a) + v_n * sin(g_b))
+            s += 0.5 * dt * (vv + max(v_n, 0.0))
+            vv, gg = v_n, g_b
+        else:
+            dv1 = f0 - G0 * sin(gg)
+            dg1 = 0.0 if on_rail or vv < MIN_SPEED else -G0 * cos(gg) / vv
+            v_p, g_p = vv + dt * dv1, gg + dt * dg1
+            dv2 = f1 - G0 * sin(g_p)
+            dg2 = 0.0 if on_rail or v_p < MIN_SPEED else -G0 * cos(g_p) / v_p
+            v_n = vv + 0.5 * dt * (dv1 + dv2)
+            if on_rail and v_n < 0.0:
+                v_n = 0.0
+            g_n = gg + 0.5 * dt * (dg1 + dg2)
+            hh += 0.5 * dt * (vv * sin(gg) + v_n * sin(g_n))
+            s += 0.5 * dt * (vv + v_n)
+            vv, gg = v_n, g_n
+        h[k + 1], V[k + 1], gam[k + 1] = hh, vv, gg
+    return h, V, gam
+
+
+def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle, launch_sigma, rail,
+                pitch_change=None, pad_pitch=None) -> PathFit | None:
+    """Fit the kinematic path from ``liftoff`` to ``t_end`` (s) to the channels (``t`` (K,) s;
+    ``channels``: ``accel_x`` (required), ``altitude``, ``gps_altitude``, ``gps_speed``, NaN where
+    missing). ``site`` m and ``dtemp`` K: the vehicle file's site and day. ``launch_angle`` and
+    ``launch_sigma`` (rad): the launch angle's prior; ``rail`` m (0 where not known).
+    ``pitch_change`` (K,) rad: the gyro's pitch change since liftoff, and ``pad_pitch`` the pad's
+    attitude from gravity, where a gyro is logged. None where the readings cannot carry a fit."""
+    a = channels["accel_x"]
+    sel = (t >= liftoff) & (t <= t_end)
+    ok = sel & np.isfinite(a)
+    if ok.sum() < 20 or t_end - liftoff < 2.0:
+        return None
+    step = min(max(float(np.median(np.diff(t[ok]))), STEP), MAX_STEP)
+    grid = np.arange(liftoff, t_end + 1e-9, step)
+    f_raw = np.interp(grid, t[ok], a[ok])
+    gyro = None
+    if pitch_change is not None:
+        good = sel & np.isfinite(pitch_change)
+        if good.sum() >= 20:
+            gyro = np.interp(grid, t[good], pitch_change[good])
+    # the pad: the accelerometer at rest reads g sin(gamma_0) (1 + s) + b
+    pad = (t < liftoff - 0.3) & (t >= liftoff - 10.0) & np.isfinite(a)
+    pad_mean = pad_sigma = None
+    if pad.sum() >= 10:
+        pa = a[pad]
+        med = np.median(pa)
+        spread = 1.4826 * np.median(np.abs(pa - med))
+        pad_mean = float(np.mean(pa[np.abs(pa - med) <= 4 * spread + 1e-9]))
+        pad_sigma = max(spread / math.sqrt(pad.sum()), NOISE_FLOOR["pad"]) * 2.0  # the pad rocks: doubled
+
+    obs = {}
+    h_b = channels.get("altitude")
+    if h_b is not None:
+        k = np.flatnonzero(sel & np.isfinite(h_b))
+        if k.size:
+            keep = np.unique(np.round((t[k] - liftoff) * BARO_RATE), return_index=True)[1]
+            obs["altitude"] = (t[k[keep]], h_b[k[keep]])
+    excluded = {}
+    gps_from = (burnout if burnout is not None else liftoff) + GPS_SETTLE
+    for c in ("gps_altitude", "gps_speed"):
+        y = channels.get(c)
+        if y is None:
+            continue
+        k = np.flatnonzero(sel & np.isfinite(y))
+        early = t[k] < gps_from
+        if early.any():
+            excluded[c] = f"{int(early.sum())} fixes before {gps_from:.2f} s (the boost and the second after it)"
+        k = k[~early]
+        if k.size >= 3:
+            obs[c] = (t[k], y[k])
+    if "altitude" not in obs and "gps_altitude" not in obs:
+        return None
+    temperature_free = "gps_altitude" in obs
+
+    names = ["accel_bias", "accel_scale", "launch_angle"]
+    coast = grid >= burnout if burnout is not None else None
+    if coast is not None and coast.any():
+        names.append("accel_bias_step")
+    if "altitude" in obs:
+        names += ["baro_lag", "port", "port_transonic"]
+        if temperature_free:
+            names.append("temperature")
+    if "gps_altitude" in obs or "gps_speed" in obs:
+        names.append("gps_latency")
+    prior = {n: list(PRIORS[n]) for n in names}
+    prior["launch_angle"][0:2] = [launch_angle, launch_sigma]
+    if pad_pitch is not None:
+        prior["launch_angle"][0:2] = [pad_pitch, math.radians(1.0)]
+    lo = np.array([prior[n][2] for n in names])
+    hi = np.array([prior[n][3] for n in names])
+    x0 = np.clip(np.array([prior[n][0] for n in names]), lo + 1e-9, hi - 1e-9)
+    if pad_mean is not None:  # start the bias where the pad puts it
+        x0[0] = np.clip(pad_mean - G0 * math.sin(x0[2]), lo[0] + 1e-6, hi[0] - 1e-6)
+    idx = {n: i for i, n in enumerate(names)}
+    noise = {c: NOISE_FLOOR[c] * (10.0 if c == "altitude" else 5.0) for c in obs}
+
+    def model(x):
+        p = {n: x[i] for n, i in idx.items()}
+        bias = p["accel_bias"] + (p["accel_bias_step"] * coast if "accel_bias_step" in p else 0.0)
+        force = (f_raw - bias) / (1.0 + p["accel_scale"])
+        gpath = None if gyro is None else p["launch_angle"] + gyro
+        return _integrate(grid, force, gpath, p["launch_angle"], rail)
+
+    def predict(x, path):
+        h, V, gam = path
+        p = {n: x[i] for n, i in idx.items()}
+        out = {}
+        if "altitude" in obs:
+            tb = obs["altitude"][0] - p["baro_lag"]
+            hb = np.interp(tb, grid, h, left=0.0)
+            vb = np.interp(tb, grid, V, left=0.0)
+            read = hb
+            if temperature_free and p["temperature"] != 0.0:
+                read = geometric_height(standard_height(hb, site, dtemp + p["temperature"]), site, dtemp)
+            mach = vb / air(hb, site, dtemp + p.get("temperature", 0.0))[3]
+            kappa = p["port"] + p["port_transonic"] * _rise(mach)
+            out["altitude"] = read - kappa * vb**2 / (2.0 * G0)
+        for c in ("gps_altitude", "gps_speed"):
+            if c in obs:
+                tg = obs[c][0] - p["gps_latency"]
+                if c == "gps_altitude":
+                    out[c] = np.interp(tg, grid, h, left=0.0)
+                else:
+                    out[c] = np.interp(tg, grid, V * np.cos(gam), left=0.0)
+        return out
+
+    def residuals(x):
+        pred = predict(x, model(x))
+        parts = [(pred[c] - obs[c][1]) / noise[c] for c in obs]
+        if pad_mean is not None:
+            parts.append(np.array([(G0 * math.sin(x[idx["launch_angle"]]) * (1 + x[idx["accel_scale"]])
+                                    + x[idx["accel_bias"]] - pad_mean) / pad_sigma]))
+        parts.append(np.array([(x[i] - prior[n][0]) / prior[n][1] for n, i in idx.items()]))
+        return np.concatenate(parts)
+
+    x = x0
+    for _ in range(3):  # each channel weighed by its own residuals' noise: maximum likelihood, noise unknown
+        sol = least_squares(residuals, x, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=200, loss="soft_l1", f_scale=ROBUST)
+        x = sol.x
+        pred = predict(x, model(x))
+        new = {c: max(float(np.sqrt(np.mean((pred[c] - obs[c][1]) ** 2))), NOISE_FLOOR[c]) * _colour(pred[c] - obs[c][1])
+               for c in obs}
+        moved = max(abs(new[c] / noise[c] - 1) for c in obs)
+        noise = new
+        if moved < 0.05:
+            break
+    sol = least_squares(residuals, x, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=200, loss="soft_l1", f_scale=ROBUST)
+    x = sol.x
+    J = sol.jac
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        cov = np.linalg.pinv(J.T @ J)
+    path = model(x)
+    pred = predict(x, path)
+    colour = _colour(pred["altitude"] - obs["altitude"][1]) if "altitude" in obs else 1.0
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # the path's sigma: the parameters' carried through the model (finite differences)
+    sens = []
+    for i in range(len(names)):
+        d = max(std[i], 1e-6) * 0.5
+        xp = x.copy()
+        xp[i] = min(xp[i] + d, hi[i])
+        step_i = xp[i] - x[i]
+        if step_i <= 0:
+            xp[i] = max(x[i] - d, lo[i])
+            step_i = xp[i] - x[i]
+        hp = model(xp)
+        sens.append([(hp[j] - path[j]) / step_i for j in range(3)])
+    S = np.array(sens)  # (n, 3, N)
+    var = np.einsum("inj,ik,knj->nj", S, cov, S)
+    h_std, V_std, g_std = np.sqrt(np.clip(var, 0.0, None))
+    params = {n: {"value": float(x[i]), "std": float(std[i]), "prior": float(prior[n][0]), "prior_std": float(prior[n][1]),
+                  "unit": UNITS[n]} for n, i in idx.items()}
+    rms = {c: float(np.sqrt(np.mean((pred[c] - obs[c][1]) ** 2))) for c in obs}
+    counts = {c: int(obs[c][0].size) for c in obs}
+    return PathFit(grid, path[0], path[1], path[2], h_std, V_std, g_std, params, noise, rms, counts,
+                   tuple(_disagreements(obs, pred)), colour, gyro is not None, temperature_free, excluded)
+
+
+WORDS = {"altitude": ("the barometer", "m"), "gps_altitude": ("the GPS height", "m"), "gps_speed": ("the GPS speed", "m/s")}
+
+
+def _disagreements(obs, pred) -> list:
+    """Stretches of DISAGREE_SPAN s or more over which a channel stays more than
+    DISAGREE_SIGMAS of its robust noise (its residuals' MAD) off the reconstructed path."""
+    out = []
+    for c in obs:
+        tt, y = obs[c]
+        r = pred[c] - y
+        med = np.median(r)
+        sigma = max(1.4826 * np.median(np.abs(r - med)), NOISE_FLOOR[c])
+        off = np.abs(r) > DISAGREE_SIGMAS * sigma
+        k = 0
+        while k < off.size:
+            if not off[k]:
+                k += 1
+                continue
+            j = k
+            while j + 1 < off.size and off[j + 1] and np.sign(r[j + 1]) == np.sign(r[k]):
+                j += 1
+            if tt[j] - tt[k] >= DISAGREE_SPAN:
+                worst = k + int(np.argmax(np.abs(r[k:j + 1])))
+                what, unit = WORDS[c]
+                side = "below" if r[worst] > 0 else "above"
+                out.append(f"{what} reads up to {abs(r[worst]):.1f} {unit} {side} the reconstructed path from "
+                           f"{tt[k]:.2f} to {tt[j]:.2f} s ({abs(r[worst]) / sigma:.1f} of its noise), which no error "
+                           "term explains")
+            k = j + 1
+    return out

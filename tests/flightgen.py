@@ -852,6 +852,12 @@ def _sensors(f, lg: Logger, site: float, warm: float, rng):
         held = np.repeat(fix_at[::every], every)[: tt.size]
         out["gps_altitude"] = held
         out["gps_latency"] = latency
+        # the position downrange (north), 2.5 m of noise, from a generator of its own so that
+        # the draws after it (the faults) stay those of the flights without positions
+        own = np.random.default_rng(int(latency * 1e9))
+        x_true = np.concatenate([np.zeros(n_pad), f["x"][idx]])
+        north = np.interp(tt - latency, tt, x_true) + own.normal(0.0, 2.5, tt.size)
+        out["gps_north"] = np.repeat(north[::every], every)[: tt.size]
     return out
 
 
@@ -918,7 +924,8 @@ def _vendor_text(lg: Logger, r: dict, rows: np.ndarray, site: float) -> tuple[st
                 vals += [f"{get('accel_x')[k]:.3f}", f"{get('accel_y')[k]:.3f}", "0.000", "0.00",
                          f"{math.degrees(get('pitch_rate')[k]):.3f}", "0.00"]
             if lg.gps:
-                vals += ["1", "1", "9", "32.9395000", "-106.9114000", f"{get('gps_altitude')[k]:.1f}", "1.4", "0.9", "1.2"]
+                lat = 32.9395 + math.degrees(get("gps_north")[k] / 6371008.8)
+                vals += ["1", "1", "9", f"{lat:.7f}", "-106.9114000", f"{get('gps_altitude')[k]:.1f}", "1.4", "0.9", "1.2"]
             lines.append(",".join(vals))
         if lg.vendor == "altos-baro":  # an EasyMini: a barometer only
             keep = [i for i, h in enumerate(head) if h not in ("acceleration", "speed")]

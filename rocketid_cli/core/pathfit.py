@@ -49,13 +49,11 @@ PRIORS = {
     "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
     "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
     "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
-    "port_transonic": (0.0, 0.1, -0.5, 0.5),  # over q, the rise's full size
     "temperature": (0.0, 10.0, -40.0, 40.0),  # K off the vehicle file's day
     "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
 }
-UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1",
-         "port_transonic": "1", "temperature": "K", "gps_latency": "s"}
-PORT_RISE = (0.8, 1.1)  # Mach: a static port's error grows through the transonic range
+UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
+BARO_MACH = (0.75, 0.85)  # Mach: the barometer weighs less from the first to nothing at the second (shocks over its port)
 STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)
 MAX_STEP = 0.02
 BARO_RATE = 20.0  # Hz: the barometer's readings are thinned to this for the fit
@@ -102,9 +100,7 @@ class PathFit:
         when = np.asarray(when, float)
         V = np.interp(when, self.t, self.V, right=0.0)
         h = np.interp(when, self.t, self.h)
-        mach = V / air(h, site, dtemp)[3]
-        kappa = self.value("port") + self.value("port_transonic") * _rise(mach)
-        return kappa * V**2 / (2.0 * G0)
+        return self.value("port") * V**2 / (2.0 * G0)
 
     def record(self) -> dict:
         return {"params": self.params, "noise": self.noise, "rms": self.rms, "readings": self.counts,
@@ -125,7 +121,7 @@ def _colour(r) -> float:
 
 
 def _rise(mach):
-    x = np.clip((np.asarray(mach, float) - PORT_RISE[0]) / (PORT_RISE[1] - PORT_RISE[0]), 0.0, 1.0)
+    x = np.clip((np.asarray(mach, float) - BARO_MACH[0]) / (BARO_MACH[1] - BARO_MACH[0]), 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
 
@@ -233,7 +229,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     if coast is not None and coast.any():
         names.append("accel_bias_step")
     if "altitude" in obs:
-        names += ["baro_lag", "port", "port_transonic"]
+        names += ["baro_lag", "port"]
         if temperature_free:
             names.append("temperature")
     if "gps_altitude" in obs or "gps_speed" in obs:
@@ -268,9 +264,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
             read = hb
             if temperature_free and p["temperature"] != 0.0:
                 read = geometric_height(standard_height(hb, site, dtemp + p["temperature"]), site, dtemp)
-            mach = vb / air(hb, site, dtemp + p.get("temperature", 0.0))[3]
-            kappa = p["port"] + p["port_transonic"] * _rise(mach)
-            out["altitude"] = read - kappa * vb**2 / (2.0 * G0)
+            out["altitude"] = read - p["port"] * vb**2 / (2.0 * G0)
+            out["baro_weight"] = 1.0 - _rise(vb / air(hb, site, dtemp + p.get("temperature", 0.0))[3])
         for c in ("gps_altitude", "gps_speed"):
             if c in obs:
                 tg = obs[c][0] - p["gps_latency"]
@@ -282,7 +277,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
 
     def residuals(x):
         pred = predict(x, model(x))
-        parts = [(pred[c] - obs[c][1]) / noise[c] for c in obs]
+        parts = [(pred[c] - obs[c][1]) / noise[c] * (pred["baro_weight"] if c == "altitude" else 1.0) for c in obs]
         if pad_mean is not None:
             parts.append(np.array([(G0 * math.sin(x[idx["launch_angle"]]) * (1 + x[idx["accel_scale"]])
                                     + x[idx["accel_bias"]] - pad_mean) / pad_sigma]))
@@ -294,8 +289,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         sol = least_squares(residuals, x, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=200, loss="soft_l1", f_scale=ROBUST)
         x = sol.x
         pred = predict(x, model(x))
-        new = {c: max(float(np.sqrt(np.mean((pred[c] - obs[c][1]) ** 2))), NOISE_FLOOR[c]) * _colour(pred[c] - obs[c][1])
-               for c in obs}
+        res = _used(obs, pred)
+        new = {c: max(float(np.sqrt(np.mean(r**2))), NOISE_FLOOR[c]) * _colour(r) for c, (_, r) in res.items()}
         moved = max(abs(new[c] / noise[c] - 1) for c in obs)
         noise = new
         if moved < 0.05:
@@ -309,7 +304,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         cov = np.linalg.pinv(J.T @ J)
     path = model(x)
     pred = predict(x, path)
-    colour = _colour(pred["altitude"] - obs["altitude"][1]) if "altitude" in obs else 1.0
+    res = _used(obs, pred)
+    colour = _colour(res["altitude"][1]) if "altitude" in obs else 1.0
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     # the path's sigma: the parameters' carried through the model (finite differences)
     sens = []
@@ -328,22 +324,35 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     h_std, V_std, g_std = np.sqrt(np.clip(var, 0.0, None))
     params = {n: {"value": float(x[i]), "std": float(std[i]), "prior": float(prior[n][0]), "prior_std": float(prior[n][1]),
                   "unit": UNITS[n]} for n, i in idx.items()}
-    rms = {c: float(np.sqrt(np.mean((pred[c] - obs[c][1]) ** 2))) for c in obs}
-    counts = {c: int(obs[c][0].size) for c in obs}
+    rms = {c: float(np.sqrt(np.mean(r**2))) for c, (_, r) in res.items()}
+    counts = {c: int(tt.size) for c, (tt, _) in res.items()}
+    if "altitude" in obs and counts["altitude"] < obs["altitude"][0].size:
+        fast = obs["altitude"][0][pred["baro_weight"] <= 0.5]
+        excluded["altitude"] = (f"{fast.size} readings from {fast[0]:.2f} to {fast[-1]:.2f} s at Mach {BARO_MACH[1]:g} or more "
+                                "(shocks over a static port)")
     return PathFit(grid, path[0], path[1], path[2], h_std, V_std, g_std, params, noise, rms, counts,
-                   tuple(_disagreements(obs, pred)), colour, gyro is not None, temperature_free, excluded)
+                   tuple(_disagreements(res)), colour, gyro is not None, temperature_free, excluded)
 
 
 WORDS = {"altitude": ("the barometer", "m"), "gps_altitude": ("the GPS height", "m"), "gps_speed": ("the GPS speed", "m/s")}
 
 
-def _disagreements(obs, pred) -> list:
+def _used(obs, pred) -> dict:
+    """channel -> (times, residuals) of the readings the fit weighs (the barometer's below Mach BARO_MACH)."""
+    out = {}
+    for c, (tt, y) in obs.items():
+        k = pred["baro_weight"] > 0.5 if c == "altitude" else np.ones(tt.size, bool)
+        if k.sum() < 3:
+            k[:] = True
+        out[c] = (tt[k], (pred[c] - y)[k])
+    return out
+
+
+def _disagreements(res) -> list:
     """Stretches of DISAGREE_SPAN s or more over which a channel stays more than
     DISAGREE_SIGMAS of its robust noise (its residuals' MAD) off the reconstructed path."""
     out = []
-    for c in obs:
-        tt, y = obs[c]
-        r = pred[c] - y
+    for c, (tt, r) in res.items():
         med = np.median(r)
         sigma = max(1.4826 * np.median(np.abs(r - med)), NOISE_FLOOR[c])
         off = np.abs(r) > DISAGREE_SIGMAS * sigma

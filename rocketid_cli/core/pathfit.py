@@ -49,9 +49,10 @@ PRIORS = {
     "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
     "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
     "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
-    "temperature": (0.0, 10.0, -40.0, 40.0),  # K off the vehicle file's day
+    "temperature": (0.0, 15.0, -40.0, 40.0),  # K off the vehicle file's day (sigma: TEMPERATURE_SIGMA)
     "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
 }
+TEMPERATURE_SIGMA = {True: 3.0, False: 15.0}  # K: the day's prior where the vehicle file gives it, and where not
 UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
 BARO_MACH = (0.75, 0.85)  # Mach: the barometer weighs less from the first to nothing at the second (shocks over its port)
 STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)
@@ -60,6 +61,7 @@ BARO_RATE = 20.0  # Hz: the barometer's readings are thinned to this for the fit
 GPS_SETTLE = 1.0  # s after burnout before a GPS fix is used
 NOISE_FLOOR = {"altitude": 0.3, "gps_altitude": 1.0, "gps_speed": 0.3, "pad": 0.005}
 DISAGREE_SIGMAS = 3.0
+IMPLAUSIBLE = 3.5  # prior sigmas: a sensor error fitted further from its prior means the channels do not reconcile
 DISAGREE_SPAN = 1.0  # s
 MIN_SPEED = 5.0  # m/s: below it the gravity turn does not turn the path
 ROBUST = 3.0  # noise sigmas: residuals past it weigh less (soft L1), so that a spell of bad fixes does not steer the fit
@@ -83,8 +85,19 @@ class PathFit:
     disagreements: tuple  # sentences naming what the error terms do not explain
     colour: float  # the barometer residuals' inflation of the sigma (1: white)
     from_gyro: bool
-    temperature_free: bool
+    temperature_from_gps: bool  # a GPS height measured the day's temperature against the barometer
     excluded: dict = field(default_factory=dict)  # channel -> why some readings were left out
+
+    def implausible(self) -> list:
+        """(name, value, prior, prior sigma, sigmas off) of each sensor error the fit put more
+        than IMPLAUSIBLE prior sigmas from its prior: past what a sensor of its class, or the
+        vehicle file's launch, allows."""
+        out = []
+        for n, p in self.params.items():
+            off = abs(p["value"] - p["prior"]) / p["prior_std"]
+            if off > IMPLAUSIBLE:
+                out.append((n, p["value"], p["prior"], p["prior_std"], off))
+        return out
 
     def value(self, name) -> float:
         return float(self.params[name]["value"])
@@ -106,8 +119,8 @@ class PathFit:
         return {"params": self.params, "noise": self.noise, "rms": self.rms, "readings": self.counts,
                 "disagreements": list(self.disagreements), "residual_colour": self.colour,
                 "flight_path_from": "gyro" if self.from_gyro else "gravity turn",
-                "temperature_from": "the GPS height against the barometer" if self.temperature_free
-                else "the vehicle file (no GPS height to measure it)", "excluded": self.excluded,
+                "temperature_from": "the GPS height against the barometer" if self.temperature_from_gps
+                else "the accelerometer's path against the barometer", "excluded": self.excluded,
                 "end": float(self.t[-1])}
 
 
@@ -170,14 +183,20 @@ def _integrate(grid, force, gamma_path, g0, rail, rail_gamma_fixed=True):
 
 
 def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle, launch_sigma, rail,
-                pitch_change=None, pad_pitch=None) -> PathFit | None:
+                pitch_change=None, pad_pitch=None, day_given=False) -> PathFit | None:
     """Fit the kinematic path from ``liftoff`` to ``t_end`` (s) to the channels (``t`` (K,) s;
     ``channels``: ``accel_x`` (required), ``altitude``, ``gps_altitude``, ``gps_speed``, NaN where
     missing). ``site`` m and ``dtemp`` K: the vehicle file's site and day. ``launch_angle`` and
     ``launch_sigma`` (rad): the launch angle's prior; ``rail`` m (0 where not known).
     ``pitch_change`` (K,) rad: the gyro's pitch change since liftoff, and ``pad_pitch`` the pad's
-    attitude from gravity, where a gyro is logged. None where the readings cannot carry a fit."""
+    attitude from gravity, where a gyro is logged. ``day_given``: the vehicle file gives the day's
+    temperature (its prior is then TEMPERATURE_SIGMA[True] about it, else [False] about the
+    standard). None where the readings cannot carry a fit."""
     a = channels["accel_x"]
+    logged = np.flatnonzero(np.isfinite(a) & (t >= liftoff))
+    if logged.size == 0:
+        return None
+    t_end = min(t_end, float(t[logged[-1]]))  # the path goes no further than the accelerometer
     sel = (t >= liftoff) & (t <= t_end)
     ok = sel & np.isfinite(a)
     if ok.sum() < 20 or t_end - liftoff < 2.0:
@@ -222,20 +241,19 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
             obs[c] = (t[k], y[k])
     if "altitude" not in obs and "gps_altitude" not in obs:
         return None
-    temperature_free = "gps_altitude" in obs
+    gps_height = "gps_altitude" in obs
 
     names = ["accel_bias", "accel_scale", "launch_angle"]
     coast = grid >= burnout if burnout is not None else None
     if coast is not None and coast.any():
         names.append("accel_bias_step")
     if "altitude" in obs:
-        names += ["baro_lag", "port"]
-        if temperature_free:
-            names.append("temperature")
+        names += ["baro_lag", "port", "temperature"]
     if "gps_altitude" in obs or "gps_speed" in obs:
         names.append("gps_latency")
     prior = {n: list(PRIORS[n]) for n in names}
     prior["launch_angle"][0:2] = [launch_angle, launch_sigma]
+    prior["temperature"][1] = TEMPERATURE_SIGMA[day_given]
     if pad_pitch is not None:
         prior["launch_angle"][0:2] = [pad_pitch, math.radians(1.0)]
     lo = np.array([prior[n][2] for n in names])
@@ -262,10 +280,10 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
             hb = np.interp(tb, grid, h, left=0.0)
             vb = np.interp(tb, grid, V, left=0.0)
             read = hb
-            if temperature_free and p["temperature"] != 0.0:
+            if p["temperature"] != 0.0:
                 read = geometric_height(standard_height(hb, site, dtemp + p["temperature"]), site, dtemp)
             out["altitude"] = read - p["port"] * vb**2 / (2.0 * G0)
-            out["baro_weight"] = 1.0 - _rise(vb / air(hb, site, dtemp + p.get("temperature", 0.0))[3])
+            out["baro_weight"] = 1.0 - _rise(vb / air(hb, site, dtemp + p["temperature"])[3])
         for c in ("gps_altitude", "gps_speed"):
             if c in obs:
                 tg = obs[c][0] - p["gps_latency"]
@@ -331,7 +349,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         excluded["altitude"] = (f"{fast.size} readings from {fast[0]:.2f} to {fast[-1]:.2f} s at Mach {BARO_MACH[1]:g} or more "
                                 "(shocks over a static port)")
     return PathFit(grid, path[0], path[1], path[2], h_std, V_std, g_std, params, noise, rms, counts,
-                   tuple(_disagreements(res)), colour, gyro is not None, temperature_free, excluded)
+                   tuple(_disagreements(res)), colour, gyro is not None, gps_height, excluded)
 
 
 WORDS = {"altitude": ("the barometer", "m"), "gps_altitude": ("the GPS height", "m"), "gps_speed": ("the GPS speed", "m/s")}

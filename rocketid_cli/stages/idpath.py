@@ -22,6 +22,7 @@ from ..core import events, pathfit
 from ..core.atmosphere import geometric_height, isa, standard_height
 from ..core.boost import BoostFit
 from ..core.initial import gyro_attitude
+from ..errors import WorkFailed
 
 PATH_RECORD = "path_reconstruction"
 LAUNCH_SIGMA = {True: math.radians(3.0), False: math.radians(8.0)}  # the launch angle's prior with and without [launch]
@@ -44,7 +45,8 @@ def reconstruct(flight, window, vehicle):
     rail = vehicle.launch.rail_length if vehicle.launch_given else 0.0
     change, pad_pitch = _gyro_path(flight, liftoff, end)
     return pathfit.reconstruct(flight.time, channels, liftoff, burnout, end, vehicle.site_altitude, vehicle.temperature_offset,
-                               elevation, LAUNCH_SIGMA[vehicle.launch_given], rail, change, pad_pitch)
+                               elevation, LAUNCH_SIGMA[vehicle.launch_given], rail, change, pad_pitch,
+                               vehicle.site_temperature is not None)
 
 
 def _gyro_path(flight, liftoff, end):
@@ -60,6 +62,31 @@ def _gyro_path(flight, liftoff, end):
     rate = np.interp(t, t[ok], q[ok]) - bias
     angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
     return angle - np.interp(liftoff, t, angle), float(att[0])
+
+
+SHOW = {"accel_bias": (1.0, "m/s²", "the accelerometer's bias"), "accel_bias_step": (1.0, "m/s²", "a step in its bias at burnout"),
+        "accel_scale": (100.0, "%", "its scale factor"), "launch_angle": (180 / math.pi, "deg", "the launch angle"),
+        "baro_lag": (1.0, "s", "the barometer's lag"), "port": (1.0, "", "its static-port error over q"),
+        "temperature": (1.0, "K", "the day's temperature off the vehicle file's"), "gps_latency": (1.0, "s", "the GPS's latency")}
+
+
+def check(path, flight):
+    """Raise WorkFailed where the reconstruction reconciles the channels only with a sensor error
+    past what its class allows (:meth:`.pathfit.PathFit.implausible`): which channels, by how much."""
+    bad = path.implausible()
+    if not bad:
+        return
+    used = " and ".join(WORDS[c] for c in path.counts)
+    what = "; ".join(f"{SHOW[n][2]} {v * SHOW[n][0]:.3g} {SHOW[n][1]} where {p * SHOW[n][0]:.3g} ± {s * SHOW[n][0]:.2g} is "
+                     f"expected ({off:.1f} sigma)" for n, v, p, s, off in bad)
+    said = (" It leaves: " + "; ".join(path.disagreements)) if path.disagreements else ""
+    raise WorkFailed(f"the accelerometer's path from liftoff and {used} from {path.t[0]:.2f} to {path.t[-1]:.2f} s do not "
+                     f"agree: reconciling them needs {what}.{said} A sensor reads wrong in a way its error terms do not "
+                     "describe, or the vehicle file's launch is not the flight's: check the accelerometer's axis, unit and "
+                     "offset, the barometer (its port, its filter) and [launch]; no output written", file=str(flight.path))
+
+
+WORDS = {"altitude": "the barometer", "gps_altitude": "the GPS height", "gps_speed": "the GPS speed"}
 
 
 def as_boost(path, t_start) -> BoostFit:

@@ -145,6 +145,8 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
                          f"expected at least {MIN_WINDOW_SAMPLES}")
     vehicle_file = vehicle
     path = idpath.reconstruct(flight, window, vehicle) if options.estimate_bias is not False else None
+    if path is not None:
+        idpath.check(path, flight)
     path_record = idpath.record(path, vehicle) if path is not None else None
     vehicle = idpath.day_vehicle(path, vehicle)
     choice = choose_model(flight, window, options.model, vehicle)
@@ -159,6 +161,9 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
              else Noise(_estimated_noise(c, t, win.channels[c]), UNITS[c], "estimated") for c in channels}
     biases = _biases(flight, channels, drag, noise, vehicle, tuning, options.estimate_bias)
     if path is not None and biases.get("accel_x") is not None and biases["accel_x"].source != "tuning":
+        # the reconstruction's bias is its prior: the filter estimates it again (removing it
+        # instead, measured on the family, refused twice as many flights: without a gyro the
+        # gravity turn leaves out the weathercocking, and the bias takes some of it up)
         biases["accel_x"] = Bias(STATE, *idpath.coast_bias(path), "the flight path's reconstruction")
     boost = idpath.as_boost(path, window.start) if path is not None else _boost(flight, window, vehicle)
     h_win = win.channels["altitude"]

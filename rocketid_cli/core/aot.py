@@ -36,6 +36,7 @@ EXPORTS = (
     "rocketid_cli.core.interp:_interpolate",
     "rocketid_cli.core.boost:_boost_paths",
     "rocketid_cli.core.boost:_boost_costs",
+    "rocketid_cli.core.boost:kinematic_path",
     "rocketid_cli.core.inputs:_filter",
     "rocketid_cli.core.inputs:_fixed_lag",
     "rocketid_cli.core.atmosphere:_isa_fill",

@@ -37,9 +37,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from .atmosphere import G0, air, geometric_height, standard_height
+from .boost import kinematic_path
 
 # name -> (prior mean, prior sigma, lower, upper); launch_angle's mean and sigma are set per flight
 PRIORS = {
@@ -62,8 +62,9 @@ GPS_SETTLE = 1.0  # s after burnout before a GPS fix is used
 NOISE_FLOOR = {"altitude": 0.3, "gps_altitude": 1.0, "gps_speed": 0.3, "pad": 0.005}
 DISAGREE_SIGMAS = 3.0
 IMPLAUSIBLE = 3.5  # prior sigmas: a sensor error fitted further from its prior means the channels do not reconcile
+JOINT_LEVEL = 0.999  # the chi-square level past which the errors together are implausible
+JOINT_SHOWN = 2.0  # prior sigmas: the errors named where they are implausible together
 DISAGREE_SPAN = 1.0  # s
-MIN_SPEED = 5.0  # m/s: below it the gravity turn does not turn the path
 ROBUST = 3.0  # noise sigmas: residuals past it weigh less (soft L1), so that a spell of bad fixes does not steer the fit
 
 
@@ -89,15 +90,19 @@ class PathFit:
     excluded: dict = field(default_factory=dict)  # channel -> why some readings were left out
 
     def implausible(self) -> list:
-        """(name, value, prior, prior sigma, sigmas off) of each sensor error the fit put more
-        than IMPLAUSIBLE prior sigmas from its prior: past what a sensor of its class, or the
-        vehicle file's launch, allows."""
-        out = []
-        for n, p in self.params.items():
-            off = abs(p["value"] - p["prior"]) / p["prior_std"]
-            if off > IMPLAUSIBLE:
-                out.append((n, p["value"], p["prior"], p["prior_std"], off))
-        return out
+        """(name, value, prior, prior sigma, sigmas off) of the sensor errors, largest first, where
+        the fit put them past what sensors of their class (and the vehicle file's launch) allow:
+        one more than IMPLAUSIBLE prior sigmas off, or all together past the chi-square's
+        JOINT_LEVEL (several errors each a little large, which the readings trade for one
+        another); those JOINT_SHOWN sigmas off or more. Empty where they are plausible."""
+        from scipy.stats import chi2
+
+        off = {n: abs(p["value"] - p["prior"]) / p["prior_std"] for n, p in self.params.items()}
+        total = sum(z * z for z in off.values())
+        if max(off.values()) <= IMPLAUSIBLE and total <= chi2.ppf(JOINT_LEVEL, len(off)):
+            return []
+        shown = sorted((n for n in off if off[n] >= JOINT_SHOWN), key=lambda n: -off[n])
+        return [(n, self.params[n]["value"], self.params[n]["prior"], self.params[n]["prior_std"], off[n]) for n in shown]
 
     def value(self, name) -> float:
         return float(self.params[name]["value"])
@@ -138,48 +143,24 @@ def _rise(mach):
     return x * x * (3.0 - 2.0 * x)
 
 
-def _integrate(grid, force, gamma_path, g0, rail, rail_gamma_fixed=True):
-    """Heun's method on the zero-lift point mass; return (h, V, gamma, x) on ``grid``.
-    ``force`` (N,) is the corrected specific force; ``gamma_path`` (N,) or None: the path
-    from the gyro (else the gravity turn from ``g0``)."""
-    n = grid.size
-    h = np.zeros(n)
-    V = np.zeros(n)
-    gam = np.empty(n)
-    gam[0] = g0
-    hh, vv, gg, s = 0.0, 0.0, g0, 0.0
-    sin, cos = math.sin, math.cos
-    for k in range(n - 1):
-        dt = grid[k + 1] - grid[k]
-        f0, f1 = force[k], force[k + 1]
-        on_rail = s < rail
-        if gamma_path is not None:
-            g_a, g_b = gamma_path[k], gamma_path[k + 1]
-            if on_rail:
-                g_a = g_b = g0
-            dv1 = f0 - G0 * sin(g_a)
-            dv2 = f1 - G0 * sin(g_b)
-            v_n = vv + 0.5 * dt * (dv1 + dv2)
-            if on_rail and v_n < 0.0:
-                v_n = 0.0
-            hh += 0.5 * dt * (vv * sin(g_a) + v_n * sin(g_b))
-            s += 0.5 * dt * (vv + max(v_n, 0.0))
-            vv, gg = v_n, g_b
-        else:
-            dv1 = f0 - G0 * sin(gg)
-            dg1 = 0.0 if on_rail or vv < MIN_SPEED else -G0 * cos(gg) / vv
-            v_p, g_p = vv + dt * dv1, gg + dt * dg1
-            dv2 = f1 - G0 * sin(g_p)
-            dg2 = 0.0 if on_rail or v_p < MIN_SPEED else -G0 * cos(g_p) / v_p
-            v_n = vv + 0.5 * dt * (dv1 + dv2)
-            if on_rail and v_n < 0.0:
-                v_n = 0.0
-            g_n = gg + 0.5 * dt * (dg1 + dg2)
-            hh += 0.5 * dt * (vv * sin(gg) + v_n * sin(g_n))
-            s += 0.5 * dt * (vv + v_n)
-            vv, gg = v_n, g_n
-        h[k + 1], V[k + 1], gam[k + 1] = hh, vv, gg
-    return h, V, gam
+def _integrate(grid, force, gamma_path, g0, rail, site):
+    """The zero-lift point mass from rest at ``grid[0]`` under the corrected specific force
+    ``force`` (N,): (h, V, gamma) on ``grid``. The gravity turn from ``g0``, the path held on a
+    rail of ``rail`` m (:func:`.boost.kinematic_path`), or with ``gamma_path`` (N,) the gyro's
+    path (trapezoids)."""
+    if gamma_path is None:
+        dts = np.diff(grid)
+        mid = 0.5 * (force[1:] + force[:-1])
+        stages = np.ascontiguousarray(np.stack([force[:-1], mid, force[1:]], axis=1))
+        out = kinematic_path(dts, stages, np.array([0.0, 0.0, float(g0), 0.0]), float(site), float(rail))
+        return out[:, 0], out[:, 1], out[:, 2]
+    dv = force - G0 * np.sin(gamma_path)
+    V = np.concatenate([[0.0], np.cumsum(0.5 * (dv[1:] + dv[:-1]) * np.diff(grid))])
+    # on the pad the thrust has not yet overcome gravity: the speed stays at zero until it does
+    V = np.maximum(V - np.minimum.accumulate(np.minimum(V, 0.0)), 0.0)
+    climb = V * np.sin(gamma_path)
+    h = np.concatenate([[0.0], np.cumsum(0.5 * (climb[1:] + climb[:-1]) * np.diff(grid))])
+    return h, V, gamma_path
 
 
 def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle, launch_sigma, rail,
@@ -192,6 +173,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     attitude from gravity, where a gyro is logged. ``day_given``: the vehicle file gives the day's
     temperature (its prior is then TEMPERATURE_SIGMA[True] about it, else [False] about the
     standard). None where the readings cannot carry a fit."""
+    from scipy.optimize import least_squares  # here: 0.9 s of import that the other commands do not need
+
     a = channels["accel_x"]
     logged = np.flatnonzero(np.isfinite(a) & (t >= liftoff))
     if logged.size == 0:
@@ -269,7 +252,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         bias = p["accel_bias"] + (p["accel_bias_step"] * coast if "accel_bias_step" in p else 0.0)
         force = (f_raw - bias) / (1.0 + p["accel_scale"])
         gpath = None if gyro is None else p["launch_angle"] + gyro
-        return _integrate(grid, force, gpath, p["launch_angle"], rail)
+        return _integrate(grid, force, gpath, p["launch_angle"], rail, site)
 
     def predict(x, path):
         h, V, gam = path

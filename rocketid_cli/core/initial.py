@@ -119,10 +119,14 @@ def initial_state(drag_model: bool, t, channels, k1: int, sigma_altitude: float,
         h0, sig_h = boost.height, max(sig_h, FAST_START_HEIGHT_SIGMA * boost.height)
     if from_boost:
         v0, sig_v = boost.speed, max(BOOST_SPEED_SIGMA[0] * boost.speed, BOOST_SPEED_SIGMA[1])
+        sig_g = s["flight_path_boost"]
+        if np.isfinite(boost.speed_std):  # the flight path's reconstruction: its own sigma, floored
+            sig_v = max(boost.speed_std, BOOST_SPEED_SIGMA[1])
+            sig_g = max(boost.path_std, s["flight_path_boost"])
         if pitch0 is None:
             gamma0 = boost.flight_path
             if drag_model:
-                return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, s["flight_path_boost"]])
+                return np.array([h0, v0, gamma0]), np.array([sig_h, sig_v, sig_g])
             return (np.array([h0, v0, gamma0, 0.0, rate0 or 0.0]),
                     np.array([sig_h, sig_v, s["flight_path"], s["alpha"], s["pitch_rate"]]))
     if v0 is None:

@@ -43,31 +43,19 @@ def reconstruct(flight, window, vehicle):
     channels = {c: flight.channels[c] for c in ("accel_x", "altitude", "gps_altitude", "gps_speed") if flight.has(c)}
     elevation = math.radians(vehicle.launch.elevation_deg)
     rail = vehicle.launch.rail_length if vehicle.launch_given else 0.0
-    change, pad_pitch = _gyro_path(flight, liftoff, end)
+    sigma = LAUNCH_SIGMA[vehicle.launch_given]
+    pad = gyro_attitude(flight.time, flight.channels, liftoff, end)
+    if pad is not None and not vehicle.launch_given:  # the pad's attitude from gravity on both accelerometers
+        elevation, sigma = float(pad[0]), LAUNCH_SIGMA[True]
     return pathfit.reconstruct(flight.time, channels, liftoff, burnout, end, vehicle.site_altitude, vehicle.temperature_offset,
-                               elevation, LAUNCH_SIGMA[vehicle.launch_given], rail, change, pad_pitch,
-                               vehicle.site_temperature is not None)
-
-
-def _gyro_path(flight, liftoff, end):
-    """(the pitch change since liftoff on the log's times, the pad's attitude) from the gyro,
-    where the log has the pitch-plane IMU and a pad to read its bias on; else (None, None)."""
-    att = gyro_attitude(flight.time, flight.channels, liftoff, end)
-    if att is None:
-        return None, None
-    t, q = flight.time, flight.channels["pitch_rate"]
-    pad = t < liftoff - 0.3
-    bias = float(np.nanmedian(q[pad]))
-    ok = np.isfinite(q)
-    rate = np.interp(t, t[ok], q[ok]) - bias
-    angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
-    return angle - np.interp(liftoff, t, angle), float(att[0])
+                               elevation, sigma, rail, vehicle.site_temperature is not None)
 
 
 SHOW = {"accel_bias": (1.0, "m/s²", "the accelerometer's bias"), "accel_bias_step": (1.0, "m/s²", "a step in its bias at burnout"),
         "accel_scale": (100.0, "%", "its scale factor"), "launch_angle": (180 / math.pi, "deg", "the launch angle"),
         "baro_lag": (1.0, "s", "the barometer's lag"), "port": (1.0, "", "its static-port error over q"),
-        "temperature": (1.0, "K", "the day's temperature off the vehicle file's"), "gps_latency": (1.0, "s", "the GPS's latency")}
+        "temperature": (1.0, "K", "the day's temperature off the vehicle file's"), "gps_latency": (1.0, "s", "the GPS's latency"),
+        "wind": (1.0, "m/s", "the wind downrange aloft")}
 
 
 def check(path, flight):
@@ -91,10 +79,10 @@ WORDS = {"altitude": "the barometer", "gps_altitude": "the GPS height", "gps_spe
 
 def as_boost(path, t_start) -> BoostFit:
     """The path at the window's start as the boost fit's record, which the start state reads."""
-    h, V, gamma, *_ = path.at(t_start)
+    h, V, gamma, _, v_std, g_std = path.at(t_start)
     lag = path.value("baro_lag") if "baro_lag" in path.params else 0.0
     rms = path.rms.get("altitude", float("nan"))
-    return BoostFit(V, gamma, lag, rms, rms, 0.0, h, path.from_gyro)
+    return BoostFit(V, gamma, lag, rms, rms, 0.0, h, False, v_std, g_std)
 
 
 def day_offset(path, vehicle) -> float:

@@ -286,6 +286,12 @@ def _identify_summary(quiet, result, output, smoothed=True):
     if ld is not None:
         _say(quiet, f"  cd over the loaded coast: median {ld['median']:.4g} (5-95 %: {ld['p5']:.3g} to {ld['p95']:.3g}) at "
                     f"Mach {ld['mach_min']:.2f} to {ld['mach_max']:.2f}")
+    oe = m.get("drag_curve_output_error")
+    if oe is not None and oe.get("against_filter"):
+        rows = oe["against_filter"]
+        _say(quiet, f"  cd by output error (the cross-check): {min(r['output_error'] for r in rows):.3g} to "
+                    f"{max(r['output_error'] for r in rows):.3g} at Mach {rows[0]['mach']:.2f} to {rows[-1]['mach']:.2f}, "
+                    + ("agrees with the filter's within its sigma" if oe["agree"] else "disagrees with the filter's (warned above)"))
     for name, b in m["biases"].items():
         _say(quiet, f"  bias {name:9s} {b['value']:10.4g} ± {b['std']:.3g}  ({b['source']})")
     for name, d in m.get("delays", {}).items():

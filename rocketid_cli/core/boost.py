@@ -178,11 +178,17 @@ WIND_LAYER = 300.0  # m: the surface layer, through which the wind grows by the 
 
 
 @kernel(inline=True)
+def _on_rail(vx, vz, s, rail_length):
+    return s < rail_length if rail_length > 0.0 else vx * vx + vz * vz < BOOST_TURN_SPEED * BOOST_TURN_SPEED
+
+
+@kernel(inline=True)
 def _wind_rates(vx, vz, z, s, force, angle, rail_length, wind):
     """d/dt of [x, z, vx, vz, distance along the rail] for a vehicle whose body, and so its
-    specific force ``force``, points along the rail until it has left it, then along its
+    specific force ``force``, points along the rail until it has left it (where the rail's
+    length is not known, given as 0, until it reaches BOOST_TURN_SPEED), then along its
     airspeed (zero lift: it weathercocks into the wind, ``wind`` m/s downrange aloft)."""
-    if s < rail_length:
+    if _on_rail(vx, vz, s, rail_length):
         dx, dz = math.cos(angle), math.sin(angle)
         along = vx * dx + vz * dz
         if along <= 0.0 and force - G0 * dz <= 0.0:  # at rest on the pad, the thrust not yet over gravity
@@ -219,7 +225,7 @@ def kinematic_path(dts, stages, angle, rail_length, wind):
         vx += w6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
         vz += w6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
         s += w6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
-        if s < rail_length:  # on the rail the vehicle moves along it, forward only
+        if _on_rail(vx, vz, s, rail_length):  # on the rail the vehicle moves along it, forward only
             along = max(vx * math.cos(angle) + vz * math.sin(angle), 0.0)
             vx, vz = along * math.cos(angle), along * math.sin(angle)
             w = 0.0

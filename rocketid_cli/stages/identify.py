@@ -15,7 +15,7 @@ from ..core import events
 from ..core.rules import APOGEE_OVERRUN, ILL_CONDITIONED, MIN_WINDOW
 from ..errors import RocketidError, UsageError, WorkFailed
 from ..tables import input_record, refuse_overwrite, write_table
-from . import idchoice, idguards, idpasses, idplan, idread, idresult
+from . import idcheck, idchoice, idguards, idpasses, idplan, idread, idresult
 from .common import check_day_air, resolve_vehicle
 from .idresult import IdentifyResult
 from .idtuning import load_tuning
@@ -69,6 +69,8 @@ def _attempt(flight, vehicle, tuning, options, settings, progress):
         outcome, comparison = idpasses.run(plan, plan.candidates[0], progress), None
     result = idresult.build(plan, outcome, comparison, vehicle.to_metadata(), settings)
     idguards.check(plan, result)
+    if plan.path_record is not None:
+        idcheck.cross_check(plan, result)
     return plan, result
 
 

@@ -69,11 +69,11 @@ def test_recovers_the_sensor_errors_and_the_path():
     for name, value in want.items():
         got = p.params[name]
         assert abs(got["value"] - value) < max(4 * got["std"], 1e-3), (name, got, value)
-    # the path: the speed within 1 % of its peak, the height within 0.5 %, against the truth
+    # the path: the speed within 1 % of its peak, the height within 1 %, against the truth (flown by Euler steps)
     for when in (3.0, 8.0, 15.0):
         hh, vv, gg, hs, vs, gs = p.at(when)
         assert abs(vv - np.interp(when, tt, V)) < 0.01 * V.max()
-        assert abs(hh / np.interp(when, tt, h) - 1) < 0.005
+        assert abs(hh / np.interp(when, tt, h) - 1) < 0.01
         assert 0 < vs < 5 and 0 < hs < 30  # a sigma, and a modest one
     assert p.temperature_from_gps and not p.disagreements
 

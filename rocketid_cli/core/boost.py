@@ -20,12 +20,10 @@ on the accelerometer alone (past any transient at burnout).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
 
-from .atmosphere import G0
 from .eom import point_mass, point_mass_point
 from .jit import kernel
 from .events import climb_rate
@@ -174,68 +172,30 @@ def _boost_paths(dts, stages, x, site_altitude, rail_length, by_speed):
     return alt
 
 
-WIND_LAYER = 300.0  # m: the surface layer, through which the wind grows by the 1/7 power law to its speed aloft
-
-
-@kernel(inline=True)
-def _on_rail(vx, vz, s, rail_length):
-    return s < rail_length if rail_length > 0.0 else vx * vx + vz * vz < BOOST_TURN_SPEED * BOOST_TURN_SPEED
-
-
-@kernel(inline=True)
-def _wind_rates(vx, vz, z, s, force, angle, rail_length, wind):
-    """d/dt of [x, z, vx, vz, distance along the rail] for a vehicle whose body, and so its
-    specific force ``force``, points along the rail until it has left it (where the rail's
-    length is not known, given as 0, until it reaches BOOST_TURN_SPEED), then along its
-    airspeed (zero lift: it weathercocks into the wind, ``wind`` m/s downrange aloft)."""
-    if _on_rail(vx, vz, s, rail_length):
-        dx, dz = math.cos(angle), math.sin(angle)
-        along = vx * dx + vz * dz
-        if along <= 0.0 and force - G0 * dz <= 0.0:  # at rest on the pad, the thrust not yet over gravity
-            return 0.0, 0.0, 0.0, 0.0, 0.0
-        return vx, vz, force * dx, force * dz - G0, max(along, 0.0)
-    w = wind * min(1.0, (max(z, 2.0) / WIND_LAYER) ** (1.0 / 7.0))
-    ux, uz = vx - w, vz
-    u = math.sqrt(ux * ux + uz * uz)
-    if u < 1e-6:
-        return vx, vz, 0.0, -G0, 0.0
-    return vx, vz, force * ux / u, force * uz / u - G0, 0.0
-
-
 @kernel
-def kinematic_path(dts, stages, angle, rail_length, wind):
-    """Integrate the zero-lift vehicle of :func:`_wind_rates` from rest at the pad by RK4 over
-    the steps ``dts``, the specific force at each step's stage times in ``stages`` (steps, 3);
-    return (steps + 1, 4): height, airspeed, the airspeed's flight path angle, ground speed
-    downrange. The flight path's reconstruction (:mod:`.pathfit`) integrates this."""
-    out = np.empty((dts.size + 1, 4))
-    x, z, vx, vz, s = 0.0, 0.0, 0.0, 0.0, 0.0
-    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = 0.0, 0.0, angle, 0.0
+def kinematic_path(dts, stages, x, site_altitude, rail_length):
+    """Integrate one path ``x`` (4: h, V, gamma, distance) as :func:`_boost_paths` does (RK4
+    over the steps ``dts`` with the specific force at the stages' times ``stages`` (steps, 3),
+    the path held on the rail) and return the states at every grid time (steps + 1, 3: h, V,
+    gamma): the flight path's reconstruction (:mod:`.pathfit`) integrates this."""
+    out = np.empty((dts.size + 1, 3))
+    h, v, g, d = x[0], x[1], x[2], x[3]
+    out[0, 0], out[0, 1], out[0, 2] = h, v, g
     for i in range(dts.size):
         dt = dts[i]
         f = 0.5 * dt
-        a1, b1, c1, d1, e1 = _wind_rates(vx, vz, z, s, stages[i, 0], angle, rail_length, wind)
-        a2, b2, c2, d2, e2 = _wind_rates(vx + f * c1, vz + f * d1, z + f * b1, s + f * e1, stages[i, 1], angle, rail_length, wind)
-        a3, b3, c3, d3, e3 = _wind_rates(vx + f * c2, vz + f * d2, z + f * b2, s + f * e2, stages[i, 1], angle, rail_length, wind)
-        a4, b4, c4, d4, e4 = _wind_rates(vx + dt * c3, vz + dt * d3, z + dt * b3, s + dt * e3, stages[i, 2], angle, rail_length,
-                                         wind)
-        w6 = dt / 6.0
-        x += w6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        z += w6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        vx += w6 * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-        vz += w6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-        s += w6 * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
-        if _on_rail(vx, vz, s, rail_length):  # on the rail the vehicle moves along it, forward only
-            along = max(vx * math.cos(angle) + vz * math.sin(angle), 0.0)
-            vx, vz = along * math.cos(angle), along * math.sin(angle)
-            w = 0.0
-        else:
-            w = wind * min(1.0, (max(z, 2.0) / WIND_LAYER) ** (1.0 / 7.0))
-        ux = vx - w
-        out[i + 1, 0] = z
-        out[i + 1, 1] = math.sqrt(ux * ux + vz * vz)
-        out[i + 1, 2] = math.atan2(vz, ux) if out[i + 1, 1] > 1e-9 else angle
-        out[i + 1, 3] = vx
+        a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, False)
+        a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, stages[i, 1], site_altitude,
+                                      rail_length, False)
+        a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, stages[i, 1], site_altitude,
+                                      rail_length, False)
+        a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, stages[i, 2], site_altitude,
+                                      rail_length, False)
+        w = dt / 6.0
+        h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+        v = max(v, 0.0)
+        out[i + 1, 0], out[i + 1, 1], out[i + 1, 2] = h, v, g
     return out
 
 

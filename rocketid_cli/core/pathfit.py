@@ -3,15 +3,12 @@ at once, with the sensors' errors as parameters (the data-compatibility check of
 practice: Jategaonkar, *Flight Vehicle System Identification*, ch. 10; Klein and Morelli).
 
 The model has no aerodynamics. The axial accelerometer's specific force, corrected for its bias
-b (and a step db in it at burnout) and its scale factor s, drives a zero-lift vehicle in the
-vertical plane from rest at liftoff,
+b and scale factor s, drives a zero-lift point mass from rest at liftoff,
 
-    f = (a_x - b) / (1 + s),   dv/dt = f u/|u| - g,   u = v - w(z),
+    f = (a_x - b) / (1 + s),   dV/dt = f - g sin(gamma),   dh/dt = V sin(gamma),
 
-along the rail at the launch angle gamma_0, then along its airspeed u (a passively stable
-rocket weathercocks into the wind: the lift is zero about the airspeed, not the ground track).
-w(z) is a wind downrange of ``wind`` m/s aloft, through a surface layer (:func:`.boost.kinematic_path`).
-The path given on is the airspeed's: V = |u| and gamma its angle, with the height. The channels
+along the rail at the launch angle gamma_0 and then in a gravity turn, dgamma/dt = -g cos(gamma)/V
+(or, where a gyro is logged, gamma = gamma_0 plus the gyro's integrated pitch change). The channels
 it is fitted to, each through its own error model:
 
 - the barometer: the height read ``lag`` s late, in the air of a day ``temperature`` K off what
@@ -50,14 +47,13 @@ PRIORS = {
     "accel_scale": (0.0, 0.03, -0.15, 0.15),  # fraction
     "accel_bias_step": (0.0, 0.2, -2.0, 2.0),  # m/s^2, the bias's change at burnout (the boost's shock and heat)
     "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
-    "wind": (0.0, 6.0, -25.0, 25.0),  # m/s downrange aloft (a head wind is negative)
     "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
     "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
     "temperature": (0.0, 15.0, -40.0, 40.0),  # K off the vehicle file's day (sigma: TEMPERATURE_SIGMA)
     "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
 }
 TEMPERATURE_SIGMA = {True: 3.0, False: 15.0}  # K: the day's prior where the vehicle file gives it, and where not
-UNITS = {"wind": "m/s", "accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
+UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
 BARO_MACH = (0.75, 0.85)  # Mach: the barometer weighs less from the first to nothing at the second (shocks over its port)
 STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)
 MAX_STEP = 0.02
@@ -89,6 +85,7 @@ class PathFit:
     counts: dict  # channel -> readings fitted
     disagreements: tuple  # sentences naming what the error terms do not explain
     colour: float  # the barometer residuals' inflation of the sigma (1: white)
+    from_gyro: bool
     temperature_from_gps: bool  # a GPS height measured the day's temperature against the barometer
     excluded: dict = field(default_factory=dict)  # channel -> why some readings were left out
 
@@ -126,6 +123,7 @@ class PathFit:
     def record(self) -> dict:
         return {"params": self.params, "noise": self.noise, "rms": self.rms, "readings": self.counts,
                 "disagreements": list(self.disagreements), "residual_colour": self.colour,
+                "flight_path_from": "gyro" if self.from_gyro else "gravity turn",
                 "temperature_from": "the GPS height against the barometer" if self.temperature_from_gps
                 else "the accelerometer's path against the barometer", "excluded": self.excluded,
                 "end": float(self.t[-1])}
@@ -145,22 +143,34 @@ def _rise(mach):
     return x * x * (3.0 - 2.0 * x)
 
 
-def _integrate(grid, force, angle, rail, wind):
-    """The zero-lift vehicle from rest at ``grid[0]`` under the corrected specific force
-    ``force`` (N,) (:func:`.boost.kinematic_path`): (h, airspeed, its flight path, ground speed)."""
-    mid = 0.5 * (force[1:] + force[:-1])
-    stages = np.ascontiguousarray(np.stack([force[:-1], mid, force[1:]], axis=1))
-    out = kinematic_path(np.diff(grid), stages, float(angle), float(rail), float(wind))
-    return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+def _integrate(grid, force, gamma_path, g0, rail, site):
+    """The zero-lift point mass from rest at ``grid[0]`` under the corrected specific force
+    ``force`` (N,): (h, V, gamma) on ``grid``. The gravity turn from ``g0``, the path held on a
+    rail of ``rail`` m (:func:`.boost.kinematic_path`), or with ``gamma_path`` (N,) the gyro's
+    path (trapezoids)."""
+    if gamma_path is None:
+        dts = np.diff(grid)
+        mid = 0.5 * (force[1:] + force[:-1])
+        stages = np.ascontiguousarray(np.stack([force[:-1], mid, force[1:]], axis=1))
+        out = kinematic_path(dts, stages, np.array([0.0, 0.0, float(g0), 0.0]), float(site), float(rail))
+        return out[:, 0], out[:, 1], out[:, 2]
+    dv = force - G0 * np.sin(gamma_path)
+    V = np.concatenate([[0.0], np.cumsum(0.5 * (dv[1:] + dv[:-1]) * np.diff(grid))])
+    # on the pad the thrust has not yet overcome gravity: the speed stays at zero until it does
+    V = np.maximum(V - np.minimum.accumulate(np.minimum(V, 0.0)), 0.0)
+    climb = V * np.sin(gamma_path)
+    h = np.concatenate([[0.0], np.cumsum(0.5 * (climb[1:] + climb[:-1]) * np.diff(grid))])
+    return h, V, gamma_path
 
 
 def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle, launch_sigma, rail,
-                day_given=False) -> PathFit | None:
+                pitch_change=None, pad_pitch=None, day_given=False) -> PathFit | None:
     """Fit the kinematic path from ``liftoff`` to ``t_end`` (s) to the channels (``t`` (K,) s;
     ``channels``: ``accel_x`` (required), ``altitude``, ``gps_altitude``, ``gps_speed``, NaN where
     missing). ``site`` m and ``dtemp`` K: the vehicle file's site and day. ``launch_angle`` and
     ``launch_sigma`` (rad): the launch angle's prior; ``rail`` m (0 where not known).
-    ``day_given``: the vehicle file gives the day's
+    ``pitch_change`` (K,) rad: the gyro's pitch change since liftoff, and ``pad_pitch`` the pad's
+    attitude from gravity, where a gyro is logged. ``day_given``: the vehicle file gives the day's
     temperature (its prior is then TEMPERATURE_SIGMA[True] about it, else [False] about the
     standard). None where the readings cannot carry a fit."""
     from scipy.optimize import least_squares  # here: 0.9 s of import that the other commands do not need
@@ -177,6 +187,11 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     step = min(max(float(np.median(np.diff(t[ok]))), STEP), MAX_STEP)
     grid = np.arange(liftoff, t_end + 1e-9, step)
     f_raw = np.interp(grid, t[ok], a[ok])
+    gyro = None
+    if pitch_change is not None:
+        good = sel & np.isfinite(pitch_change)
+        if good.sum() >= 20:
+            gyro = np.interp(grid, t[good], pitch_change[good])
     # the pad: the accelerometer at rest reads g sin(gamma_0) (1 + s) + b
     pad = (t < liftoff - 0.3) & (t >= liftoff - 10.0) & np.isfinite(a)
     pad_mean = pad_sigma = None
@@ -211,7 +226,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         return None
     gps_height = "gps_altitude" in obs
 
-    names = ["accel_bias", "accel_scale", "launch_angle", "wind"]
+    names = ["accel_bias", "accel_scale", "launch_angle"]
     coast = grid >= burnout if burnout is not None else None
     if coast is not None and coast.any():
         names.append("accel_bias_step")
@@ -222,6 +237,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     prior = {n: list(PRIORS[n]) for n in names}
     prior["launch_angle"][0:2] = [launch_angle, launch_sigma]
     prior["temperature"][1] = TEMPERATURE_SIGMA[day_given]
+    if pad_pitch is not None:
+        prior["launch_angle"][0:2] = [pad_pitch, math.radians(1.0)]
     lo = np.array([prior[n][2] for n in names])
     hi = np.array([prior[n][3] for n in names])
     x0 = np.clip(np.array([prior[n][0] for n in names]), lo + 1e-9, hi - 1e-9)
@@ -234,10 +251,11 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         p = {n: x[i] for n, i in idx.items()}
         bias = p["accel_bias"] + (p["accel_bias_step"] * coast if "accel_bias_step" in p else 0.0)
         force = (f_raw - bias) / (1.0 + p["accel_scale"])
-        return _integrate(grid, force, p["launch_angle"], rail, p["wind"])
+        gpath = None if gyro is None else p["launch_angle"] + gyro
+        return _integrate(grid, force, gpath, p["launch_angle"], rail, site)
 
     def predict(x, path):
-        h, V, gam, ground = path
+        h, V, gam = path
         p = {n: x[i] for n, i in idx.items()}
         out = {}
         if "altitude" in obs:
@@ -255,7 +273,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
                 if c == "gps_altitude":
                     out[c] = np.interp(tg, grid, h, left=0.0)
                 else:
-                    out[c] = np.interp(tg, grid, np.abs(ground), left=0.0)
+                    out[c] = np.interp(tg, grid, V * np.cos(gam), left=0.0)
         return out
 
     def residuals(x):
@@ -314,7 +332,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         excluded["altitude"] = (f"{fast.size} readings from {fast[0]:.2f} to {fast[-1]:.2f} s at Mach {BARO_MACH[1]:g} or more "
                                 "(shocks over a static port)")
     return PathFit(grid, path[0], path[1], path[2], h_std, V_std, g_std, params, noise, rms, counts,
-                   tuple(_disagreements(res)), colour, gps_height, excluded)
+                   tuple(_disagreements(res)), colour, gyro is not None, gps_height, excluded)
 
 
 WORDS = {"altitude": ("the barometer", "m"), "gps_altitude": ("the GPS height", "m"), "gps_speed": ("the GPS speed", "m/s")}

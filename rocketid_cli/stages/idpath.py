@@ -22,7 +22,6 @@ from ..core import events, pathfit
 from ..core.atmosphere import geometric_height, isa, standard_height
 from ..core.boost import BoostFit
 from ..core.initial import gyro_attitude
-from ..errors import WorkFailed
 
 PATH_RECORD = "path_reconstruction"
 LAUNCH_SIGMA = {True: math.radians(3.0), False: math.radians(8.0)}  # the launch angle's prior with and without [launch]
@@ -43,35 +42,46 @@ def reconstruct(flight, window, vehicle):
     channels = {c: flight.channels[c] for c in ("accel_x", "altitude", "gps_altitude", "gps_speed") if flight.has(c)}
     elevation = math.radians(vehicle.launch.elevation_deg)
     rail = vehicle.launch.rail_length if vehicle.launch_given else 0.0
-    sigma = LAUNCH_SIGMA[vehicle.launch_given]
-    pad = gyro_attitude(flight.time, flight.channels, liftoff, end)
-    if pad is not None and not vehicle.launch_given:  # the pad's attitude from gravity on both accelerometers
-        elevation, sigma = float(pad[0]), LAUNCH_SIGMA[True]
+    change, pad_pitch = _gyro_path(flight, liftoff, end)
     return pathfit.reconstruct(flight.time, channels, liftoff, burnout, end, vehicle.site_altitude, vehicle.temperature_offset,
-                               elevation, sigma, rail, vehicle.site_temperature is not None)
+                               elevation, LAUNCH_SIGMA[vehicle.launch_given], rail, change, pad_pitch,
+                               vehicle.site_temperature is not None)
+
+
+def _gyro_path(flight, liftoff, end):
+    """(the pitch change since liftoff on the log's times, the pad's attitude) from the gyro,
+    where the log has the pitch-plane IMU and a pad to read its bias on; else (None, None)."""
+    att = gyro_attitude(flight.time, flight.channels, liftoff, end)
+    if att is None:
+        return None, None
+    t, q = flight.time, flight.channels["pitch_rate"]
+    pad = t < liftoff - 0.3
+    bias = float(np.nanmedian(q[pad]))
+    ok = np.isfinite(q)
+    rate = np.interp(t, t[ok], q[ok]) - bias
+    angle = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])
+    return angle - np.interp(liftoff, t, angle), float(att[0])
 
 
 SHOW = {"accel_bias": (1.0, "m/s²", "the accelerometer's bias"), "accel_bias_step": (1.0, "m/s²", "a step in its bias at burnout"),
         "accel_scale": (100.0, "%", "its scale factor"), "launch_angle": (180 / math.pi, "deg", "the launch angle"),
         "baro_lag": (1.0, "s", "the barometer's lag"), "port": (1.0, "", "its static-port error over q"),
-        "temperature": (1.0, "K", "the day's temperature off the vehicle file's"), "gps_latency": (1.0, "s", "the GPS's latency"),
-        "wind": (1.0, "m/s", "the wind downrange aloft")}
+        "temperature": (1.0, "K", "the day's temperature off the vehicle file's"), "gps_latency": (1.0, "s", "the GPS's latency")}
 
 
-def check(path, flight):
-    """Raise WorkFailed where the reconstruction reconciles the channels only with a sensor error
-    past what its class allows (:meth:`.pathfit.PathFit.implausible`): which channels, by how much."""
+def implausible_text(path):
+    """A sentence naming the sensor errors the reconstruction needed past what their class allows
+    (:meth:`.pathfit.PathFit.implausible`), or None where every one is plausible."""
     bad = path.implausible()
     if not bad:
-        return
+        return None
     used = " and ".join(WORDS[c] for c in path.counts)
     what = "; ".join(f"{SHOW[n][2]} {v * SHOW[n][0]:.3g} {SHOW[n][1]} where {p * SHOW[n][0]:.3g} ± {s * SHOW[n][0]:.2g} is "
                      f"expected ({off:.1f} sigma)" for n, v, p, s, off in bad)
-    said = (" It leaves: " + "; ".join(path.disagreements)) if path.disagreements else ""
-    raise WorkFailed(f"the accelerometer's path from liftoff and {used} from {path.t[0]:.2f} to {path.t[-1]:.2f} s do not "
-                     f"agree: reconciling them needs {what}.{said} A sensor reads wrong in a way its error terms do not "
-                     "describe, or the vehicle file's launch is not the flight's: check the accelerometer's axis, unit and "
-                     "offset, the barometer (its port, its filter) and [launch]; no output written", file=str(flight.path))
+    return (f"the accelerometer's path from liftoff and {used} from {path.t[0]:.2f} to {path.t[-1]:.2f} s agree only with "
+            f"{what}: a sensor reads wrong in a way its error terms do not describe, the flight is not the zero-lift "
+            "climb the reconstruction flies (a wind's weathercocking, lift), or the vehicle file's launch is not the "
+            "flight's; the start and the barometer's corrections rest on them")
 
 
 WORDS = {"altitude": "the barometer", "gps_altitude": "the GPS height", "gps_speed": "the GPS speed"}
@@ -82,7 +92,7 @@ def as_boost(path, t_start) -> BoostFit:
     h, V, gamma, _, v_std, g_std = path.at(t_start)
     lag = path.value("baro_lag") if "baro_lag" in path.params else 0.0
     rms = path.rms.get("altitude", float("nan"))
-    return BoostFit(V, gamma, lag, rms, rms, 0.0, h, False, v_std, g_std)
+    return BoostFit(V, gamma, lag, rms, rms, 0.0, h, path.from_gyro, v_std, g_std)
 
 
 def day_offset(path, vehicle) -> float:

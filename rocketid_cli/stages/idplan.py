@@ -145,9 +145,9 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
                          f"expected at least {MIN_WINDOW_SAMPLES}")
     vehicle_file = vehicle
     path = idpath.reconstruct(flight, window, vehicle) if options.estimate_bias is not False else None
-    if path is not None:
-        idpath.check(path, flight)
     path_record = idpath.record(path, vehicle) if path is not None else None
+    if path is not None and idpath.implausible_text(path):
+        path_record["implausible"] = idpath.implausible_text(path)
     vehicle = idpath.day_vehicle(path, vehicle)
     choice = choose_model(flight, window, options.model, vehicle)
     drag = choice.model == "drag"

@@ -147,6 +147,8 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         metadata["path_reconstruction"] = plan.path_record
         metadata["atmosphere"] = {"temperature_offset": plan.airframe.temperature_offset,
                                   "source": plan.path_record["temperature_from"]}
+        if plan.path_record.get("implausible"):
+            warnings.append(plan.path_record["implausible"])
         for said in plan.path_record["disagreements"]:
             warnings.append(f"the flight path's reconstruction: {said}")
     if comparison is not None:

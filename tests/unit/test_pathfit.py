@@ -7,11 +7,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pytest
-
 from rocketid_cli.core import pathfit
 from rocketid_cli.core.atmosphere import G0, geometric_height, standard_height
-from rocketid_cli.errors import WorkFailed
 from rocketid_cli.stages import idpath
 
 SITE = 1400.0
@@ -69,7 +66,7 @@ def test_recovers_the_sensor_errors_and_the_path():
     for name, value in want.items():
         got = p.params[name]
         assert abs(got["value"] - value) < max(4 * got["std"], 1e-3), (name, got, value)
-    # the path: the speed within 1 % of its peak, the height within 1 %, against the truth (flown by Euler steps)
+    # the path: the speed within 1 % of its peak, the height within 0.5 %, against the truth
     for when in (3.0, 8.0, 15.0):
         hh, vv, gg, hs, vs, gs = p.at(when)
         assert abs(vv - np.interp(when, tt, V)) < 0.01 * V.max()
@@ -97,16 +94,16 @@ def test_a_barometer_jump_the_terms_cannot_explain_is_named():
     assert said and "above the reconstructed path from 10." in said[0]
 
 
-def test_a_launch_angle_the_readings_refuse_stops_the_flight():
+def test_a_launch_angle_the_readings_refuse_is_named():
     t, ch, lo, bo, _ = _flight(angle=84.0)
     p = _fit(t, ch, lo, bo, angle=70.0, sigma=1.0)  # the vehicle file says 70 +- 1 deg
     bad = [b[0] for b in p.implausible()]
     assert "launch_angle" in bad
 
-    class Log:
-        path = "log.parquet"
-    with pytest.raises(WorkFailed, match="the launch angle .* where 70 ± 1 is expected"):
-        idpath.check(p, Log())
+    said = idpath.implausible_text(p)
+    assert said is not None and "the launch angle" in said and "where 70 ± 1 is expected" in said
+    fine = _fit(t, ch, lo, bo)
+    assert not fine.implausible() and idpath.implausible_text(fine) is None
 
 
 def test_too_short_a_flight_is_no_fit():

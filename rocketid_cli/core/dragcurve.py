@@ -28,7 +28,7 @@ import numpy as np
 from .atmosphere import G0, air_point
 from .jit import kernel
 
-KNOT_SECONDS = 2.5  # s of coast per knot
+KNOT_SECONDS = 2.5  # s of coast per knot (placed by the dynamic pressure: knots_for)
 MAX_KNOTS = 8
 MIN_KNOTS = 2
 CD_PRIOR = (0.5, 1.0)
@@ -106,11 +106,18 @@ def _colour(r) -> float:
 
 
 def knots_for(mach_path) -> np.ndarray:
-    """Knots at equal shares of the coast's readings in Mach (the range's ends included)."""
+    """Knots at equal shares of the coast's drag information in Mach: quantiles of the Mach
+    number weighted by its square (the dynamic pressure, for a given height), so that the slow
+    stretch by the apogee, which carries little drag, does not take the knots; the range's ends
+    included."""
     seconds = mach_path.size * STEP
     k = int(np.clip(round(seconds / KNOT_SECONDS), MIN_KNOTS, MAX_KNOTS))
-    knots = np.quantile(mach_path, np.linspace(0.0, 1.0, k))
-    knots = np.unique(np.round(knots, 4))
+    order = np.argsort(mach_path)
+    m = mach_path[order]
+    share = np.cumsum(m**2)
+    share = share / share[-1]
+    inner = np.interp(np.linspace(0.0, 1.0, k)[1:-1], share, m)
+    knots = np.unique(np.round(np.concatenate([[m[0]], inner, [m[-1]]]), 4))
     if knots.size < 2:
         knots = np.array([knots[0] - 0.01, knots[0] + 0.01])
     return knots

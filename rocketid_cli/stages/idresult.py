@@ -187,11 +187,12 @@ def nis_stretch(t, nis, m, span):
 
 
 def loaded_rows(columns_, site_altitude, dtemp=0.0):
-    """Return (the rows of the loaded coast, where the drag coefficient is finite and the
-    dynamic pressure at least GUARD_Q_FRACTION of its peak; the dynamic pressure, Pa)."""
+    """Return (the rows of the loaded coast, where the speed is positive, the drag coefficient
+    finite and the dynamic pressure at least GUARD_Q_FRACTION of its peak; the dynamic
+    pressure, Pa)."""
     v, h = np.asarray(columns_["velocity"]), np.asarray(columns_["altitude"])
     q = 0.5 * air(h, site_altitude, dtemp)[2] * v**2
-    return np.isfinite(columns_["cd"]) & (q >= GUARD_Q_FRACTION * np.nanmax(q)), q
+    return np.isfinite(columns_["cd"]) & (v > 0) & (q >= GUARD_Q_FRACTION * np.nanmax(q)), q
 
 
 def loaded_drag(columns_, site_altitude, dtemp=0.0) -> dict | None:

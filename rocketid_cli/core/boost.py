@@ -173,10 +173,11 @@ def _boost_paths(dts, stages, x, site_altitude, rail_length, by_speed):
 
 
 @kernel
-def kinematic_path(dts, stages, x, site_altitude, rail_length):
+def kinematic_path(dts, stages, x, site_altitude, rail_length, by_speed):
     """Integrate one path ``x`` (4: h, V, gamma, distance) as :func:`_boost_paths` does (RK4
     over the steps ``dts`` with the specific force at the stages' times ``stages`` (steps, 3),
-    the path held on the rail) and return the states at every grid time (steps + 1, 3: h, V,
+    the path held on the rail, or where its length is not known (``by_speed``) until
+    BOOST_TURN_SPEED) and return the states at every grid time (steps + 1, 3: h, V,
     gamma): the flight path's reconstruction (:mod:`.pathfit`) integrates this."""
     out = np.empty((dts.size + 1, 3))
     h, v, g, d = x[0], x[1], x[2], x[3]
@@ -184,13 +185,13 @@ def kinematic_path(dts, stages, x, site_altitude, rail_length):
     for i in range(dts.size):
         dt = dts[i]
         f = 0.5 * dt
-        a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, False)
+        a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, by_speed)
         a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, stages[i, 1], site_altitude,
-                                      rail_length, False)
+                                      rail_length, by_speed)
         a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, stages[i, 1], site_altitude,
-                                      rail_length, False)
+                                      rail_length, by_speed)
         a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, stages[i, 2], site_altitude,
-                                      rail_length, False)
+                                      rail_length, by_speed)
         w = dt / 6.0
         h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
         g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)

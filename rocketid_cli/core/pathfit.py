@@ -152,7 +152,10 @@ def _integrate(grid, force, gamma_path, g0, rail, site):
         dts = np.diff(grid)
         mid = 0.5 * (force[1:] + force[:-1])
         stages = np.ascontiguousarray(np.stack([force[:-1], mid, force[1:]], axis=1))
-        out = kinematic_path(dts, stages, np.array([0.0, 0.0, float(g0), 0.0]), float(site), float(rail))
+        # a rail not known (0) holds the path until BOOST_TURN_SPEED, as the boost fit does: from
+        # rest the gravity turn's g cos(gamma) / V has no limit
+        out = kinematic_path(dts, stages, np.array([0.0, 0.0, float(g0), 0.0]), float(site),
+                             float(rail) if rail > 0 else np.inf, not rail > 0)
         return out[:, 0], out[:, 1], out[:, 2]
     dv = force - G0 * np.sin(gamma_path)
     V = np.concatenate([[0.0], np.cumsum(0.5 * (dv[1:] + dv[:-1]) * np.diff(grid))])

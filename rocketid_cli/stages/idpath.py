@@ -8,7 +8,8 @@ the accelerometer on the pad, and what the plan takes from it:
 - the accelerometer's readings over its scale factor, and its bias's prior;
 - the day's temperature (where a GPS height measures it), for the density and Mach number.
 
-Logs without an axial accelerometer or a liftoff keep the older start (:func:`.idplan._boost`).
+Logs without an axial accelerometer or a liftoff, and a guided vehicle's (an elevator channel:
+its control surfaces lift it off the zero-lift climb), keep the older start (:func:`.idplan._boost`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,8 @@ def reconstruct(flight, window, vehicle):
     end, whichever comes first after the window's start), or None where the log has no axial
     accelerometer, no liftoff or too little to fit."""
     liftoff = flight.meta.get("liftoff_time")
-    if liftoff is None or not flight.has("accel_x"):
+    if liftoff is None or not flight.has("accel_x") or flight.has("elevator"):
+        # (a guided vehicle's control surfaces lift it: its climb is not the zero-lift one)
         return None
     burnout = flight.meta.get("burnout_time") or events.detect_burnout(flight.time, flight.channels["accel_x"], liftoff)
     apogee = flight.meta.get("apogee_time")

@@ -49,7 +49,7 @@ PRIORS = {
     "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
     "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
     "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
-    "temperature": (0.0, 15.0, -40.0, 40.0),  # K off the vehicle file's day (sigma: TEMPERATURE_SIGMA)
+    "temperature": (0.0, 15.0, -40.0, 40.0),  # K off the vehicle file's day (sigma: TEMPERATURE_SIGMA); with a GPS height only
     "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
 }
 TEMPERATURE_SIGMA = {True: 3.0, False: 15.0}  # K: the day's prior where the vehicle file gives it, and where not
@@ -234,12 +234,13 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     if coast is not None and coast.any():
         names.append("accel_bias_step")
     if "altitude" in obs:
-        names += ["baro_lag", "port", "temperature"]
+        names += ["baro_lag", "port"] + (["temperature"] if gps_height else [])
     if "gps_altitude" in obs or "gps_speed" in obs:
         names.append("gps_latency")
     prior = {n: list(PRIORS[n]) for n in names}
     prior["launch_angle"][0:2] = [launch_angle, launch_sigma]
-    prior["temperature"][1] = TEMPERATURE_SIGMA[day_given]
+    if "temperature" in prior:
+        prior["temperature"][1] = TEMPERATURE_SIGMA[day_given]
     if pad_pitch is not None:
         prior["launch_angle"][0:2] = [pad_pitch, math.radians(1.0)]
     lo = np.array([prior[n][2] for n in names])
@@ -266,10 +267,10 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
             hb = np.interp(tb, grid, h, left=0.0)
             vb = np.interp(tb, grid, V, left=0.0)
             read = hb
-            if p["temperature"] != 0.0:
+            if p.get("temperature", 0.0) != 0.0:
                 read = geometric_height(standard_height(hb, site, dtemp + p["temperature"]), site, dtemp)
             out["altitude"] = read - p["port"] * vb**2 / (2.0 * G0)
-            out["baro_weight"] = 1.0 - _rise(vb / air(hb, site, dtemp + p["temperature"])[3])
+            out["baro_weight"] = 1.0 - _rise(vb / air(hb, site, dtemp + p.get("temperature", 0.0))[3])
         for c in ("gps_altitude", "gps_speed"):
             if c in obs:
                 tg = obs[c][0] - p["gps_latency"]

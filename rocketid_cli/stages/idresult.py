@@ -108,7 +108,7 @@ def build(plan, outcome, comparison, vehicle_meta: dict, settings: dict) -> Iden
         **summary_,
         "biases": {**states, **removed},
         "bias_estimation": "on" if outcome.biases else "off",
-        "delays": delay_record(outcome.probed, carried, plan.altitude_shift, plan.boost),
+        "delays": delay_record(outcome.probed, carried, plan.altitude_shift, plan.boost, plan.path_record),
         "channels": list(plan.channels),
         "tuning": {
             "measurement_noise": {c: {"sigma": n.sigma, "unit": n.unit, "source": n.source} for c, n in plan.noise.items()},
@@ -212,12 +212,13 @@ def _candidate(plan, model):
     return next(c for c in plan.candidates if c.layout.model == model)
 
 
-def delay_record(probed, carried, boost_shift, boost) -> dict:
+def delay_record(probed, carried, boost_shift, boost, path_record=None) -> dict:
     """The metadata's ``delays``: {channel: value (s), std, unit, source} from the first pass's
     probe of a dropped delay state (``probed``), the final estimate of a carried one
     (``carried``) and the delay fitted to the boost (``boost``, a BoostFit) that was taken out of
-    the altitude first (``boost_shift``, s, or None). A delay found by the boost fit alone has no
-    sigma (``std`` null): the fit is a grid search, and its ``grid_step`` is given instead."""
+    the altitude first (``boost_shift``, s, or None), or by the flight path's reconstruction
+    (``path_record``), with its sigma. A delay found by the boost fit alone has no sigma (``std``
+    null): the fit is a grid search, and its ``grid_step`` is given instead."""
     out = {}
     for ch, p in {**probed, **carried}.items():
         out[ch] = {"value": p["value"], "std": p["std"], "unit": "s", "source": p.get("source", "estimated in flight")}
@@ -229,11 +230,13 @@ def delay_record(probed, carried, boost_shift, boost) -> dict:
             state = f"; then {a['value']:+.4g} s {a['source']}"
         else:
             state = f"; the rest ({a['value']:+.4g} s) {a['source'].replace('estimated in a first filter pass; ', '')}"
+        lag = (path_record or {}).get("params", {}).get("baro_lag")
+        fitted = (f"fitted by the flight path's reconstruction ({boost_shift:.3f} ± {lag['std']:.3f} s)" if lag is not None
+                  else f"fitted to the boost ({boost_shift:.3f} s, on a {boost.grid_step:g} s grid)")
+        own = (lag["std"] if lag is not None else None) if a is None else a["std"]
         out["altitude"] = {"value": float(boost_shift + (a["value"] if a is not None and "altitude" in carried else 0.0)),
-                           "std": a["std"] if a is not None else None, "unit": "s",
-                           "source": f"fitted to the boost ({boost_shift:.3f} s, on a {boost.grid_step:g} s grid) and taken "
-                                     "out of the readings" + state}
-        if a is None:
+                           "std": own, "unit": "s", "source": fitted + " and taken out of the readings" + state}
+        if a is None and lag is None:
             out["altitude"]["grid_step"] = boost.grid_step
     return out
 

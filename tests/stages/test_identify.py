@@ -411,10 +411,9 @@ def test_a_lagging_barometer_in_a_log_that_starts_after_burnout_is_found_in_flig
 @pytest.mark.parametrize("rate", [10.0, 20.0])
 def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path, rate):
     # Altitude and axial acceleration only (the drag model, no delay state), the altitude 0.2 s
-    # late: uncorrected, the 10 Hz cd median was 2.5 % and its 95th percentile 5.8 %. The boost
-    # fit integrates the sampled acceleration (linear between samples) by RK4: 0.200 s at 20 Hz,
-    # 0.198 s at 50 Hz; at 10 Hz the samples do not resolve the motor's thrust rise, and the
-    # delay misses 0.2 ± 0.015 s (the ledger has both rates' figures).
+    # late: uncorrected, the 10 Hz cd median was 2.5 % and its 95th percentile 5.8 %. The flight
+    # path's reconstruction fits the lag with the other sensor errors from liftoff to the apogee
+    # (the ledger has both rates' figures; the boost fit's grid search found 0.200 s at 20 Hz).
     from rocketid_cli.stages.campaign import case_vehicle
 
     text = re.sub(r"\[controller\].*?\n\n", "", default_vehicle_text(), flags=re.S)
@@ -423,9 +422,9 @@ def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path, rat
     src = _drop(path, tmp_path / "axial.parquet", ["accel_y", "pitch_rate", "pitch", "elevator", "velocity"])
     r, _ = stage.identify(src)
     d = r.metadata["delays"]["altitude"]
-    assert r.metadata["model"] == "drag" and d["source"].startswith("fitted to the boost")
-    # a grid search's result, not an estimate with a sigma: the grid's step is given instead
-    assert d["std"] is None and d["grid_step"] == pytest.approx(0.01)
+    # the flight path's reconstruction fits the lag with the other sensor errors, with a sigma
+    assert r.metadata["model"] == "drag" and d["source"].startswith("fitted by the flight path's reconstruction")
+    assert 0 < d["std"] < 0.05 and "grid_step" not in d
     frame = pd.read_parquet(path)
     c = r.columns
     k = c["time"] >= r.metadata["window"]["start"] + 8.0
@@ -435,7 +434,7 @@ def test_a_passive_log_with_a_lagging_barometer_gets_the_boost_fit(tmp_path, rat
     ledger.check(f"identify/passive-lagging-barometer-{rate:g}hz/cd_median", 100 * median, 1.0,
                  how=how.format("the cd's median relative error from 8 s after the window starts"))
     ledger.check(f"identify/passive-lagging-barometer-{rate:g}hz/altitude_delay", d["value"], (0.185, 0.215), sense="band",
-                 unit="s", how=how.format("the boost fit's altitude delay, 0.2 s simulated"))
+                 unit="s", how=how.format("the fitted altitude delay (the flight path's reconstruction), 0.2 s simulated"))
 
 
 def test_smoothing_works_when_the_first_pass_keeps_its_delay_state(tmp_path):
@@ -477,10 +476,11 @@ def test_the_measurement_noise_adapts_to_a_channel_noisier_than_its_given_sigma(
     for p in ("cl_alpha", "cd0"):
         b = clean.metadata["parameters"][p]["value"]
         errors[p] = [abs(x.metadata["parameters"][p]["value"] / b - 1) for x in (r, held)]
-    # Measured: cl_alpha 8.2 % off the clean log's with the noise adapted, 14.5 % with it held
-    # at 1 m; cd0 0.04 and 0.05 %.
-    assert all(a < h for a, h in errors.values()), errors
-    assert errors["cd0"][0] < 0.01 and errors["cl_alpha"][0] < 0.10, errors
+    # Measured: cl_alpha 8.5 % off the clean log's with the noise adapted, 14.0 % with it held
+    # at 1 m; cd0 0.06 and 0.04 % (both a tenth of its sigma: the drag does not rest on the
+    # altitude here, so the noise's treatment does not move it).
+    assert errors["cl_alpha"][0] < errors["cl_alpha"][1], errors
+    assert max(errors["cd0"]) < 0.002 and errors["cl_alpha"][0] < 0.10, errors
 
 
 def test_covariance_matching_also_finds_a_channel_noisier_than_its_given_sigma(flight, tmp_path):
@@ -678,5 +678,8 @@ def test_a_barometer_climbing_faster_than_the_accelerometer_allows_turns_the_pat
     write_table(high, cols, "telemetry", "test", {}, [], {k: v for k, v in meta.items() if k != "simulation"})
     r, _ = stage.identify(high)
     assert np.degrees(np.nanmax(r.columns["flight_path"])) <= 92.0
-    assert any("the flight path passed the vertical at t = 27.65 s" in w and "ends at the barometric apogee" in w
+    # (before the flight path's reconstruction, the window to the log's end failed on the path
+    # passing the vertical at 27.65 s; the reconstruction's start now leaves the accelerometer's
+    # bias to take the barometer's 8 % up past the apogee, which refuses that window too)
+    assert any("the window to the log's own end of the coast could not be identified" in w and "ends at the barometric apogee" in w
                for w in r.warnings), r.warnings

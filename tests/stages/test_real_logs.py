@@ -1,5 +1,7 @@
 """Real logs from real flight computers (../shared/flight_logs/); skipped where that folder is absent."""
 
+import re
+
 import numpy as np
 import pytest
 
@@ -20,7 +22,9 @@ def test_telemetrum_is_recognised_and_reaches_the_published_apogee():
     r = ingest(TELEMETRUM)
     m = r.metadata
     assert m["source_format"] == "AltOS CSV"
-    assert set(r.columns) == {"time", "altitude", "accel_x"}
+    assert set(r.columns) == {"time", "altitude", "accel_x", "gps_altitude", "gps_speed"}
+    # the GPS: 239 fixes at 1 Hz, the pad's among them, none poor
+    assert m["gps"]["good_fixes"] == 239 and m["gps"]["dropped_poor"] == 0 and abs(m["gps"]["rate_hz"] - 1.0) < 0.01
     # The team's flight card: apogee 3898 m.
     assert abs(m["apogee"] / 3898.0 - 1) < 0.01, f"expected apogee within 1 % of 3898 m, got {m['apogee']:.0f} m"
     assert -0.2 < m["liftoff_time"] < 0.1 and 4.0 < m["burnout_time"] < 5.5
@@ -57,21 +61,24 @@ def test_jackpot_firm_log_with_a_tilted_imu_and_pressure_altitude():
     assert len(m["gaps"]) == 1 and m["gaps"][0]["duration"] > 1000
 
 
-def test_jackpot_identified_drag_is_refused_by_its_apogee(tmp_path):
-    # The airbrakes deployed early in the coast (metadata.json). Flown on to its apogee from the
-    # smoothed start, the identified drag reaches 959 m against the log's 765 m (+25.3 %; the
-    # design Cd 0.38 reaches 1127 m): reconstruct refuses it, naming the miss and the factor.
+def test_jackpot_identified_drag_is_refused(tmp_path):
+    # The airbrakes deployed early in the coast (metadata.json), so no one drag describes it.
+    # Before the flight path's reconstruction, the identified drag re-flew the apogee +25.3 %
+    # and reconstruct refused it; from the reconstruction's start, the filter's accelerometer
+    # bias takes the brakes' drag up (+1.2 m/s², past a sensor's 0.5) and identify refuses it,
+    # naming the bias and the window.
     from rocketid_cli.errors import WorkFailed
-    from rocketid_cli.stages import identify, reconstruct
+    from rocketid_cli.stages import identify
     from rocketid_cli.stages.ingest import run as ingest_run
     from rocketid_cli.vehicle import load_vehicle
 
     tel, ident = tmp_path / "t.parquet", tmp_path / "i.parquet"
     ingest_run(JACKPOT, tel, MAPS / "jackpot.toml", load_vehicle(MAPS / "jackpot_vehicle.toml"), MAPS / "jackpot_vehicle.toml")
-    identify.run(tel, ident, smooth=True)  # as `rocketid run` does: the reconstructions start from the smoothed state
     with pytest.raises(WorkFailed) as err:
-        reconstruct.reconstruct(tel, ident)
-    assert "+25.3 % from the log's 765 m apogee" in str(err.value) and "x 2.31" in str(err.value), str(err.value)
+        identify.run(tel, ident, smooth=True)
+    said = str(err.value)
+    assert re.search(r"the accel_x bias came out \+1\.[0-9]+ m/s²", said) and "over the window 1213.69 to 1222.40 s" in said, said
+    assert not ident.exists()
 
 
 def _altos_shape(tmp_path, name, columns, insert=None):

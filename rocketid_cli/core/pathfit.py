@@ -55,6 +55,7 @@ PRIORS = {
 TEMPERATURE_SIGMA = {True: 3.0, False: 15.0}  # K: the day's prior where the vehicle file gives it, and where not
 UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
 BARO_MACH = (0.75, 0.85)  # Mach: the barometer weighs less from the first to nothing at the second (shocks over its port)
+LATE_START = 0.5  # s: an accelerometer whose first reading comes this long after liftoff gives no path
 STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)
 MAX_STEP = 0.02
 BARO_RATE = 20.0  # Hz: the barometer's readings are thinned to this for the fit
@@ -183,6 +184,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     if logged.size == 0:
         return None
     t_end = min(t_end, float(t[logged[-1]]))  # the path goes no further than the accelerometer
+    if t[logged[0]] > liftoff + LATE_START:  # a log that starts after liftoff has no climb from rest to fly
+        return None
     sel = (t >= liftoff) & (t <= t_end)
     ok = sel & np.isfinite(a)
     if ok.sum() < 20 or t_end - liftoff < 2.0:

@@ -112,37 +112,54 @@ def _follows_team(done, out, name, key, how):
 
 def test_telemega_drag_follows_the_teams_cfd(outcomes):
     # The TeleMega's IMU is corrupt on this flight; ingest takes its 'acceleration' column.
-    # Misses the ±20 % by a hair (median cd 0.266 against 0.333 at Mach 0.49-0.93); 0.81 (0.271)
-    # with the still-air velocity noise, which the innovations' likelihood rejects for 1.0 m/s
-    # per sqrt(s) by 23.
+    # 1.00 of the team's curve (median cd 0.344); 0.84 before the flight path's reconstruction,
+    # which takes the day's air from the GPS (+16.5 K), the barometer's port error (0.061 q) and
+    # the launch angle from every channel instead of the boost's barometer.
     _follows_team(*outcomes("telemega"), "telemega", "real/telemega/team_ratio",
                   "test_real_flights.py::test_telemega_drag_follows_the_teams_cfd")
 
 
 def test_telemetrum_drag_follows_the_teams_cfd(outcomes):
-    # 0.281 against 0.339; 0.65 of the team's curve before the barometer was weighed down from
-    # Mach 0.8 to 1.1.
+    # 1.04 of the team's curve (median cd 0.355); 0.85 before the flight path's reconstruction.
     _follows_team(*outcomes("telemetrum"), "telemetrum", "real/telemetrum/team_ratio",
                   "test_real_flights.py::test_telemetrum_drag_follows_the_teams_cfd")
 
 
 def test_the_two_prometheus_loggers_agree(outcomes):
-    # Measured: TeleMega 0.266, TeleMetrum 0.281 (5 % apart; 30 % before the transonic barometer
-    # was weighed down).
+    # Within 7 % of each other: measured TeleMega 0.344, TeleMetrum 0.355 (3 % apart).
     cds = [loaded_drag(outcomes(n)[1], n)[0] for n in ("telemega", "telemetrum") if outcomes(n)[0].returncode == 0]
     assert len(cds) == 2, "both Prometheus logs must identify"
-    assert abs(cds[0] / cds[1] - 1) <= 0.10, f"TeleMega {cds[0]:.3f} against TeleMetrum {cds[1]:.3f}"
+    ledger.check("real/prometheus/loggers_apart", abs(cds[0] / cds[1] - 1), 0.07, unit="ratio",
+                 how="test_real_flights.py::test_the_two_prometheus_loggers_agree: |TeleMega / TeleMetrum - 1| of the "
+                     "loaded coast's median cd")
 
 
-def test_jackpot_is_refused_because_its_drag_does_not_refly_its_apogee(outcomes):
+@pytest.mark.parametrize("name", ["telemega", "telemetrum"])
+def test_the_prometheus_path_measures_the_days_air_from_the_gps(outcomes, name):
+    # The GPS height against the barometer: the day about 17 K warmer than standard (GPS 1.062 x
+    # the barometer's climb at the apogee), the static port reading about 0.06 q low.
+    done, out = outcomes(name)
+    assert done.returncode == 0, done.stderr
+    _, meta = read_table(out / "identification.parquet", "identification")
+    path = meta["path_reconstruction"]
+    assert path["temperature_from"] == "the GPS height against the barometer"
+    assert {"altitude", "gps_altitude", "gps_speed"} <= set(path["readings"])
+    warm, port = path["params"]["temperature"], path["params"]["port"]
+    assert 12.0 < warm["value"] < 22.0 and warm["std"] < 3.0, warm
+    assert 0.04 < port["value"] < 0.08, port
+    assert meta["atmosphere"]["temperature_offset"] == pytest.approx(warm["value"])
+
+
+def test_jackpot_is_refused_because_no_one_drag_describes_its_coast(outcomes):
     # The air brakes deployed almost at once in the coast and stayed out (metadata.json), so
-    # the team's design Cd 0.38 (brakes closed) does not describe the coast. The identified
-    # drag (a loaded median of 0.36, under the closed-brake value) re-flown from the smoothed
-    # start reaches 959 m against the log's 765 m (+25.3 %; the design Cd's 1127 m): the
-    # identification does not re-fly its own log, and `run` says so instead of writing it.
+    # the team's design Cd 0.38 (brakes closed) does not describe the coast. From the flight
+    # path's start the filter's accelerometer bias takes the brakes' drag up (+1.2 m/s², past a
+    # sensor's 0.5) and `run` refuses, naming it (before the reconstruction, reconstruct refused
+    # the identified drag's +25.3 % re-flown apogee).
     done, _ = outcomes("jackpot")
     assert done.returncode == 1, done.stderr
-    assert "+25.3 % from the log's 765 m apogee" in done.stderr and "does not re-fly its own log" in done.stderr, done.stderr
+    assert re.search(r"the accel_x bias came out \+1\.[0-9]+ m/s²", done.stderr) and "1213.69 to 1222.40 s" in done.stderr, \
+        done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
@@ -162,14 +179,33 @@ def test_ndrt_drag_follows_the_teams_curve(outcomes):
     _follows_team(*outcomes("ndrt"), "ndrt", "real/ndrt/team_ratio", "test_real_flights.py::test_ndrt_drag_follows_the_teams_curve")
 
 
-@pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "lince"])
-def test_cats_logs_identify_without_diverging(outcomes, name):
-    # CATS filtered outputs (a 9-sample running median on both channels, the barometer disturbed
-    # near Mach 0.8-1): before the adaptive noise, every one of them diverged.
-    done, out = outcomes(name)
+def test_halcyon_identifies_and_its_teams_curve_does_not_refly_the_flight(outcomes):
+    # CATS filtered outputs (a 9-sample running median on both channels). Halcyon identifies at
+    # 0.55 of the team's OpenRocket curve; the reason is measured: that curve, flown from the
+    # same start, falls 11.5 % short of the log's apogee, the identified one 1.8 %.
+    done, out = outcomes("halcyon")
     assert done.returncode == 0, done.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["model"] == "drag"
+    _, meta = read_table(out / "reconstruction.parquet", "reconstruction")
+    log = meta["apogee"]["log"]["altitude"]
+    team, ident = (meta["apogee"][k]["altitude_difference"] / log for k in ("table", "identified"))
+    assert team < -0.08 and abs(ident) < 0.03, (team, ident)
+
+
+# Measured refusals, each naming what in the data stops it: the filter's accelerometer bias,
+# started from the flight path's reconstruction, runs past a sensor's 0.5 m/s² (Camões +0.81,
+# Genesis +0.88, Lince +2.09 m/s²). Before the reconstruction they identified at 0.70, 1.22 and
+# 0.57 of their teams' curves; the output-error cross-check gives about 1.1-1.3, 1.2 and 0.5.
+# Lince's reconstruction needs a launch angle of 62° against the rail's 84° (its warning says
+# so): its barometer reads high through Mach 1 and the accelerometer's climb is 340 m over it
+# at 12 s, which no sensor error of its class explains.
+@pytest.mark.parametrize("name", ["camoes", "genesis", "lince"])
+def test_cats_logs_the_filter_cannot_reconcile_are_refused_with_the_reason(outcomes, name):
+    done, _ = outcomes(name)
+    assert done.returncode == 1, done.stderr
+    assert "the accel_x bias came out" in done.stderr and "over the window" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 
 # What the data say where the CATS logs miss the team's curve (all four do; the ledger has the
@@ -182,7 +218,7 @@ def test_cats_logs_identify_without_diverging(outcomes, name):
 # - lince: 0.39 against 0.66; the window starts at Mach 1.0 with the barometer weighed down to
 #   Mach 0.8, and the accelerometer's drag integrates to 94 m/s over the coast where the climb
 #   and the coast's duration need about 140.
-@pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "lince"])
+@pytest.mark.parametrize("name", ["halcyon"])
 def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name):
     _follows_team(*outcomes(name), name, f"real/{name}/team_ratio",
                   "test_real_flights.py::test_cats_drag_within_twenty_percent_of_the_teams_curve")
@@ -191,8 +227,9 @@ def test_cats_drag_within_twenty_percent_of_the_teams_curve(outcomes, name):
 APOGEES = {  # name: the identified drag curve's apogee against the log's, measured (%), flown from the smoothed start
     # (Prometheus +4.4 and +2.8 % before the start's path came from the TeleMega's gyro and the
     # barometer was weighed down past Mach 1.1; Jackpot's +25.3 % is now refused)
-    "telemega": +1.1, "telemetrum": +0.2, "ndrt": -0.8, "camoes": +1.8, "genesis": -3.9,
-    "halcyon": +3.4, "lince": +7.4,
+    # (then +1.1, +0.2, -0.8 and +3.4 % on TeleMega, TeleMetrum, NDRT and Halcyon; now with the
+    # flight path's start, and in the day's air the GPS measured on Prometheus)
+    "telemega": +0.1, "telemetrum": -0.1, "ndrt": -6.1, "halcyon": -1.8,
 }
 
 
@@ -227,11 +264,14 @@ def test_both_curves_reach_the_prometheus_apogee(outcomes):
             assert abs(miss) < 0.02 * meta["apogee"]["log"]["altitude"], (name, source, meta["apogee"])
 
 
-def test_the_telemega_result_says_it_is_ill_conditioned_on_the_launch_section(outcomes):
+def test_the_telemega_result_is_not_ill_conditioned_on_the_launch_section(outcomes):
+    # Before the flight path's reconstruction leaving [launch] out moved cd0 by 16 sigma, and
+    # the result said it was ill-conditioned on it; the GPS and the barometer now give the
+    # launch angle with the other sensor errors.
     done, out = outcomes("telemega")
     assert done.returncode == 0, done.stderr
     _, meta = read_table(out / "identification.parquet", "identification")
-    assert any("ill-conditioned on the vehicle's [launch] section" in w and "cd0" in w for w in meta["warnings"])
+    assert not any("ill-conditioned on the vehicle's [launch] section" in w for w in meta["warnings"]), meta["warnings"]
 
 
 def test_the_telemega_drag_holds_without_the_launch_section(outcomes):
@@ -300,7 +340,7 @@ def _loaded_sigma(d) -> float:
 # 0.626 ± 0.014, Halcyon 0.290 ± 0.019 against 0.210 ± 0.003 (the altitude's is the one nearer
 # the team's curve on these four), Genesis 0.729 ± 0.040 against 0.668 ± 0.007 (the
 # accelerometer's is the nearer).
-@pytest.mark.parametrize("name", ["camoes", "genesis", "halcyon", "telemega", "telemetrum"])  # Jackpot is refused
+@pytest.mark.parametrize("name", ["halcyon", "telemega", "telemetrum"])  # Jackpot, Camões and Genesis are refused
 def test_the_altitude_alone_agrees_with_the_accelerometer(outcomes, altitude_only, name):
     done, d = altitude_only(name)
     assert done.returncode == 0, done.stderr
@@ -345,13 +385,17 @@ def without_launch(tmp_path_factory):
     return out
 
 
-def test_without_the_launch_section_the_prometheus_logs_are_refused_and_told_to_give_it(without_launch):
-    # Measured: the axial bias comes out +1.19 (TeleMega) and +1.33 m/s² (TeleMetrum) without
-    # the rail's elevation, past what the sensor class allows; the tool refuses, and says which
-    # vehicle facts would let the boost fit separate the launch angle from the barometer's delay.
-    for name, (done, _) in without_launch.items():
-        assert done.returncode == 1, (name, done.stderr)
-        assert "accel_x bias came out" in done.stderr and "give [launch] elevation_deg and rail_length" in done.stderr, done.stderr
+def test_without_the_launch_section_the_prometheus_logs_give_the_same_drag(without_launch, outcomes):
+    # Measured: 1.00 and 1.04 of the team's curve without [launch], as with it. Before the
+    # flight path's reconstruction the axial bias came out +1.19 and +1.33 m/s² without the
+    # rail's elevation, and the tool refused.
+    for name, (done, out) in without_launch.items():
+        assert done.returncode == 0, (name, done.stderr)
+        cd, team, _ = loaded_drag(out, name)
+        with_launch = loaded_drag(outcomes(name)[1], name)[0]
+        ledger.check(f"real/{name}/without_launch_drag_change", abs(cd / with_launch - 1), 0.03, unit="ratio",
+                     how="test_real_flights.py::test_without_the_launch_section_the_prometheus_logs_give_the_same_drag: "
+                         "|loaded median cd without [launch] / with it - 1|")
 
 
 def test_without_the_launch_section_the_prometheus_logs_agree(without_launch):
@@ -388,12 +432,11 @@ def test_the_telemega_at_10_hz_ends_at_the_apogee_and_follows_the_teams_curve(tm
     assert any("ends at the barometric apogee" in w for w in meta["warnings"]), meta["warnings"]
 
 
-def test_a_warm_day_given_to_halcyon_is_refused_by_its_apogee(tmp_path):
+def test_a_warm_day_given_to_halcyon_is_refused(tmp_path):
     # With 300 K at the pad (the README's ERA5 range is 296-303 K), the barometer's climb grows by
-    # 4.5 % and the accelerometer's speed does not: the drag model's flight path is turned past
-    # the vertical by the readings after the loaded coast (a warning, 92 deg at 25.40 s), and the
-    # identified drag, re-flown from the window's start, falls 10.7 % short of the log's apogee:
-    # refused, with what to check.
+    # 4.5 % and the accelerometer's speed does not: the filter's accelerometer bias takes the
+    # difference up (+0.57 m/s², past a sensor's 0.5) and `run` refuses, naming it. (Before the
+    # flight path's reconstruction the identified drag re-flew the apogee 10.7 % short, refused.)
     import shutil
 
     for f in ("halcyon_vehicle.toml", "halcyon_aero.csv", "cats.toml"):
@@ -407,7 +450,7 @@ def test_a_warm_day_given_to_halcyon_is_refused_by_its_apogee(tmp_path):
            "--vehicle", str(vehicle), "--out-dir", str(out), "-q"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 1, done.stderr
-    assert "-10.7 % from the log's 3630 m apogee" in done.stderr and "site_temperature" in done.stderr, done.stderr
+    assert "the accel_x bias came out +0.5" in done.stderr and "over the window" in done.stderr, done.stderr
     assert not (out / "report.html").exists()
 
 
@@ -436,9 +479,9 @@ def _altos_variant(tmp_path, kind):
     return path
 
 
-# measured: the telemetry record 0.297 (0.84 of the team's curve; 0.276 before the barometer was
-# weighed down past Mach 1.1), the EasyMini's 0.375
-@pytest.mark.parametrize("kind,cd_range", [("telemetry", (0.285, 0.31)), ("easymini", (0.34, 0.41))])
+# measured: the telemetry record 0.355 (1.00 of the team's curve; 0.297 before the flight path's
+# reconstruction), the EasyMini's 0.375
+@pytest.mark.parametrize("kind,cd_range", [("telemetry", (0.34, 0.37)), ("easymini", (0.34, 0.41))])
 def test_other_altos_exports_of_the_same_flight_identify_with_default_settings(tmp_path, kind, cd_range):
     # Measured: the ground station's record gives 0.276 (0.80 of the team's curve; the full log
     # 0.281); the barometer-only export 0.375 (1.12, the altitude alone). Both exit 0 without a map.

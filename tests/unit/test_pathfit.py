@@ -75,14 +75,13 @@ def test_recovers_the_sensor_errors_and_the_path():
     assert p.temperature_from_gps and not p.disagreements
 
 
-def test_without_gps_the_day_rests_on_the_accelerometer():
-    t, ch, lo, bo, (tt, h, V, gam) = _flight(gps=False)
+def test_without_gps_the_day_is_the_vehicle_files():
+    # without a geometric height the day's temperature would trade with the scale factor and
+    # the launch angle: it is not fitted, and the flight's own standard day is taken
+    t, ch, lo, bo, (tt, h, V, gam) = _flight(gps=False, warm=0.0)
     p = _fit(t, ch, lo, bo)
     assert not p.temperature_from_gps
-    assert "gps_latency" not in p.params
-    # the day from the accelerometer's path against the barometer, within its sigma's reach
-    got = p.params["temperature"]
-    assert abs(got["value"] - 12.0) < 4 * got["std"]
+    assert "gps_latency" not in p.params and "temperature" not in p.params
     assert abs(p.at(8.0)[1] - np.interp(8.0, tt, V)) < 0.01 * V.max()
 
 
@@ -109,3 +108,12 @@ def test_a_launch_angle_the_readings_refuse_is_named():
 def test_too_short_a_flight_is_no_fit():
     t, ch, lo, bo, _ = _flight()
     assert pathfit.reconstruct(t, ch, lo, bo, 1.0, SITE, 0.0, 1.4, 0.05, 5.0) is None
+
+
+def test_a_log_that_starts_after_liftoff_is_no_fit():
+    # no readings of the climb from rest: interpolating the first coast reading back to liftoff
+    # would fly a path from rest that the vehicle never flew
+    t, ch, lo, bo, _ = _flight()
+    late = t >= 4.0
+    cut = {c: np.where(late, y, np.nan) for c, y in ch.items()}
+    assert _fit(t, cut, lo, bo) is None

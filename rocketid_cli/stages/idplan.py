@@ -376,9 +376,7 @@ def _candidate(layout, priors, biases, delays, x_dyn, s_dyn, tuning) -> Candidat
     process = tuning.get("process", {})
     walk = float(process.get("parameters", PARAM_WALK))
     q = [float(process.get(s, STATE_WALK[s])) for s in layout.dynamic]
-    # each parameter walks by PARAM_WALK of its class's generic size, not of its prior: a table's
-    # or a tuning file's value then moves where the estimate starts, not how far it may move
-    q += [walk * max(abs(GENERIC_PRIORS[p][0]), PRIOR_FLOOR[p]) for p in layout.params]
+    q += [walk * max(abs(priors[p].value), PRIOR_FLOOR[p]) for p in layout.params]
     q += [BIAS_WALK[b] for b in layout.biases]
     q += [delays[d].walk for d in layout.delays]
     return Candidate(layout, priors, x0, sig0, tuple(q))

@@ -25,11 +25,10 @@ pytestmark = pytest.mark.skipif(not LOGS.is_dir(), reason="../shared/flight_logs
 # near the offline figure; Lince, whose altitude is disturbed through most of the coast
 # (docs/accuracy.md).
 # Genesis is refused: the readings turn the drag model's flight path past the vertical at
-# 7.26 s with loaded rows after it (identify's guard on a path past the vertical; 7.28 s before
-# the parameters' walk became their class's, not their prior's). Offline it is refused too,
+# 7.28 s with loaded rows after it (identify's guard on a path past the vertical). Offline it is refused too,
 # on its accelerometer's bias from the flight path's start, and its log's own kinematics
 # disagree with its stated mass and curve (docs/accuracy.md).
-REFUSED = {"genesis": "the flight path passed the vertical at t = 7.26 s"}
+REFUSED = {"genesis": "the flight path passed the vertical at t = 7.28 s"}
 
 
 def _live(name, out):

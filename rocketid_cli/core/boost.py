@@ -142,6 +142,21 @@ def _boost_rates(h, speed, gamma, distance, force, site_altitude, rail_length, b
     return dh, dv, 0.0 if on_rail else dgamma, v
 
 
+@kernel(inline=True)
+def _boost_step(h, v, g, d, dt, f0, f_mid, f1, site_altitude, rail_length, by_speed):
+    """One RK4 step of :func:`_boost_rates` (the specific force ``f0``, ``f_mid``, ``f1`` at the
+    step's start, middle and end), the speed held at zero or more."""
+    f = 0.5 * dt
+    a1, b1, c1, d1 = _boost_rates(h, v, g, d, f0, site_altitude, rail_length, by_speed)
+    a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, f_mid, site_altitude, rail_length, by_speed)
+    a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, f_mid, site_altitude, rail_length, by_speed)
+    a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, f1, site_altitude, rail_length, by_speed)
+    w = dt / 6.0
+    h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+    return h, max(v, 0.0), g, d
+
+
 @kernel
 def _boost_paths(dts, stages, x, site_altitude, rail_length, by_speed):
     """Integrate every candidate (column) of ``x`` (4, candidates: h, V, gamma, distance) by
@@ -154,19 +169,8 @@ def _boost_paths(dts, stages, x, site_altitude, rail_length, by_speed):
         h, v, g, d = x[0, c], x[1, c], x[2, c], x[3, c]
         alt[0, c] = h
         for i in range(dts.size):
-            dt = dts[i]
-            f = 0.5 * dt
-            a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, by_speed)
-            a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, stages[i, 1], site_altitude,
-                                          rail_length, by_speed)
-            a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, stages[i, 1], site_altitude,
-                                          rail_length, by_speed)
-            a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, stages[i, 2], site_altitude,
-                                          rail_length, by_speed)
-            w = dt / 6.0
-            h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-            g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-            v = max(v, 0.0)
+            h, v, g, d = _boost_step(h, v, g, d, dts[i], stages[i, 0], stages[i, 1], stages[i, 2], site_altitude, rail_length,
+                                     by_speed)
             alt[i + 1, c] = h
         x[0, c], x[1, c], x[2, c], x[3, c] = h, v, g, d
     return alt
@@ -183,19 +187,8 @@ def kinematic_path(dts, stages, x, site_altitude, rail_length, by_speed):
     h, v, g, d = x[0], x[1], x[2], x[3]
     out[0, 0], out[0, 1], out[0, 2] = h, v, g
     for i in range(dts.size):
-        dt = dts[i]
-        f = 0.5 * dt
-        a1, b1, c1, d1 = _boost_rates(h, v, g, d, stages[i, 0], site_altitude, rail_length, by_speed)
-        a2, b2, c2, d2 = _boost_rates(h + f * a1, v + f * b1, g + f * c1, d + f * d1, stages[i, 1], site_altitude,
-                                      rail_length, by_speed)
-        a3, b3, c3, d3 = _boost_rates(h + f * a2, v + f * b2, g + f * c2, d + f * d2, stages[i, 1], site_altitude,
-                                      rail_length, by_speed)
-        a4, b4, c4, d4 = _boost_rates(h + dt * a3, v + dt * b3, g + dt * c3, d + dt * d3, stages[i, 2], site_altitude,
-                                      rail_length, by_speed)
-        w = dt / 6.0
-        h, v = h + w * (a1 + 2.0 * a2 + 2.0 * a3 + a4), v + w * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-        g, d = g + w * (c1 + 2.0 * c2 + 2.0 * c3 + c4), d + w * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-        v = max(v, 0.0)
+        h, v, g, d = _boost_step(h, v, g, d, dts[i], stages[i, 0], stages[i, 1], stages[i, 2], site_altitude, rail_length,
+                                 by_speed)
         out[i + 1, 0], out[i + 1, 1], out[i + 1, 2] = h, v, g
     return out
 

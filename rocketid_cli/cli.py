@@ -286,6 +286,15 @@ def _identify_summary(quiet, result, output, smoothed=True):
     if ld is not None:
         _say(quiet, f"  cd over the loaded coast: median {ld['median']:.4g} (5-95 %: {ld['p5']:.3g} to {ld['p95']:.3g}) at "
                     f"Mach {ld['mach_min']:.2f} to {ld['mach_max']:.2f}")
+    path = m.get("path_reconstruction")
+    if path is not None:
+        shown = {"accel_bias": ("accel bias", 1.0, "m/s²"), "accel_bias_step": ("its step at burnout", 1.0, "m/s²"),
+                 "accel_scale": ("scale", 100.0, "%"), "launch_angle": ("launch", 57.29577951308232, "deg"),
+                 "baro_lag": ("baro lag", 1.0, "s"), "port": ("port", 1.0, "q"), "temperature": ("day", 1.0, "K"),
+                 "gps_latency": ("GPS latency", 1.0, "s")}
+        parts = [f"{shown[n][0]} {round(p['value'] * shown[n][1], 4) + 0.0:+.3g} ± {p['std'] * shown[n][1]:.2g} {shown[n][2]}"
+                 for n, p in path["params"].items() if n in shown]
+        _say(quiet, f"  flight path from liftoff ({', '.join(path['readings'])}): " + ", ".join(parts))
     oe = m.get("drag_curve_output_error")
     if oe is not None and oe.get("against_filter"):
         rows = oe["against_filter"]

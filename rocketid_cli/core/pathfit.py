@@ -3,29 +3,32 @@ at once, with the sensors' errors as parameters (the data-compatibility check of
 practice: Jategaonkar, *Flight Vehicle System Identification*, ch. 10; Klein and Morelli).
 
 The model has no aerodynamics. The axial accelerometer's specific force, corrected for its bias
-b and scale factor s, drives a zero-lift point mass from rest at liftoff,
+b (and a step in it at burnout) and its scale factor s, drives a zero-lift point mass from rest
+at liftoff,
 
     f = (a_x - b) / (1 + s),   dV/dt = f - g sin(gamma),   dh/dt = V sin(gamma),
 
-along the rail at the launch angle gamma_0 and then in a gravity turn, dgamma/dt = -g cos(gamma)/V
-(or, where a gyro is logged, gamma = gamma_0 plus the gyro's integrated pitch change). The channels
-it is fitted to, each through its own error model:
+along the rail at the launch angle gamma_0 (held to BOOST_TURN_SPEED where the rail's length is
+not known) and then in a gravity turn, dgamma/dt = -g cos(gamma)/V, by compiled RK4
+(:func:`.boost.kinematic_path`); or, where a gyro is logged, gamma = gamma_0 plus the gyro's
+integrated pitch change. The channels it is fitted to, each through its own error model:
 
-- the barometer: the height read ``lag`` s late, in the air of a day ``temperature`` K off what
-  the vehicle file says (a barometer reports the standard atmosphere's height for its pressure),
-  and low by the static port's error kappa q / (rho g) = kappa V^2 / (2 g), kappa = port +
-  port_transonic * w(Mach), w rising smoothly from 0 at Mach PORT_RISE[0] to 1 at PORT_RISE[1];
+- the barometer: the height read ``baro_lag`` s late, low by the static port's error
+  kappa q / (rho g) = ``port`` V^2 / (2 g), and, where a GPS height is logged, in the air of a
+  day ``temperature`` K off what the vehicle file says (a barometer reports the standard
+  atmosphere's height for its pressure); its readings weigh less from Mach BARO_MACH[0] and
+  nothing from BARO_MACH[1] (shocks over the port, which no one term describes);
 - the GPS's height and horizontal speed (V cos gamma), read ``gps_latency`` s late; fixes in the
   boost and the second after it are left out (a receiver's tracking loop lags under thrust);
 - the accelerometer on the pad, which reads g sin(gamma_0) (1 + s) + b at rest.
 
-Every parameter has a prior of its sensor class (:data:`PRIORS`); the day's temperature is free
-only where a GPS height is logged (without one it trades against the scale factor). The fit is
-weighted least squares (scipy's trust-region reflective), each channel weighed by the noise its
-own residuals show (two passes: maximum likelihood with the noise unknown). The parameters' sigma
-is the inverse of the information, inflated by the barometer residuals' colour (Morelli's
-correction for coloured residuals, in its first-order autoregressive form), and the path's sigma
-is the parameters' carried through the model.
+Every parameter has a prior of its sensor class (:data:`PRIORS`). The fit is weighted least
+squares (scipy's trust-region reflective, soft L1 past ROBUST sigma), each channel weighed by
+the noise its own residuals show times their colour (up to three passes: maximum likelihood
+with the noise unknown). The parameters' sigma is the inverse of the information, inflated by
+the barometer residuals' colour (Morelli's correction for coloured residuals, in its
+first-order autoregressive form), and the path's sigma is the parameters' carried through the
+model.
 
 Where a channel's residuals stay more than DISAGREE_SIGMAS of its noise off for DISAGREE_SPAN s
 or more, the disagreement is named (channel, when, by how much): it is not absorbed.
@@ -48,12 +51,13 @@ PRIORS = {
     "accel_bias_step": (0.0, 0.2, -2.0, 2.0),  # m/s^2, the bias's change at burnout (the boost's shock and heat)
     "launch_angle": (math.radians(85.0), math.radians(5.0), math.radians(45.0), math.radians(90.0)),  # rad
     "baro_lag": (0.1, 0.2, 0.0, 1.0),  # s
-    "port": (0.0, 0.03, -0.2, 0.2),  # over q, below the transonic rise
+    "port": (0.0, 0.03, -0.2, 0.2),  # over q, below Mach BARO_MACH
     "temperature": (0.0, 15.0, -40.0, 40.0),  # K off the vehicle file's day (sigma: TEMPERATURE_SIGMA); with a GPS height only
     "gps_latency": (0.2, 0.3, 0.0, 1.5),  # s
 }
 TEMPERATURE_SIGMA = {True: 3.0, False: 15.0}  # K: the day's prior where the vehicle file gives it, and where not
-UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s", "port": "1", "temperature": "K", "gps_latency": "s"}
+UNITS = {"accel_bias": "m/s^2", "accel_bias_step": "m/s^2", "accel_scale": "1", "launch_angle": "rad", "baro_lag": "s",
+         "port": "1", "temperature": "K", "gps_latency": "s"}
 BARO_MACH = (0.75, 0.85)  # Mach: the barometer weighs less from the first to nothing at the second (shocks over its port)
 LATE_START = 0.5  # s: an accelerometer whose first reading comes this long after liftoff gives no path
 STEP = 0.01  # s, the integration's step (the readings' own where they come slower, up to MAX_STEP)

@@ -37,9 +37,15 @@ def cross_check(plan, result) -> None:
     removed = bias is not None and bias.treatment == "removed"
     prior = None if bias is None or removed else (bias.value, bias.std)
     af = plan.airframe
-    curve = dragcurve.fit(plan.t, channels, float(plan.t[0]), float(plan.t[-1]), (h0, v0, g0), (s0[0], s0[1], gs),
-                          plan.mass, af.reference_area, af.site_altitude, af.temperature_offset,
-                          prior if "accel_x" in channels else None)
+    try:
+        curve = dragcurve.fit(plan.t, channels, float(plan.t[0]), float(plan.t[-1]), (h0, v0, g0), (s0[0], s0[1], gs),
+                              plan.mass, af.reference_area, af.site_altitude, af.temperature_offset,
+                              prior if "accel_x" in channels else None)
+    except (ValueError, np.linalg.LinAlgError) as exc:  # the cross-check's own numerics: the filter's result stands
+        result.metadata[RECORD] = {"error": f"the output-error fit failed: {exc}"}
+        result.warnings.append(f"the drag curve by output error could not be fitted ({exc}): the filter's curve is not "
+                               "cross-checked")
+        return
     if curve is None:
         return
     rec = curve.record()

@@ -27,6 +27,7 @@ import numpy as np
 
 from .atmosphere import G0, air_point
 from .jit import kernel
+from .stats import colour_inflation
 
 KNOT_SECONDS = 2.5  # s of coast per knot (placed by the dynamic pressure: knots_for)
 MAX_KNOTS = 8
@@ -72,7 +73,8 @@ def fly_coast(dts, x0, knots, cd, mass, area, site, dtemp):
     h, v, g = x0[0], x0[1], x0[2]
     for i in range(n):
         m = mass[min(i, n - 2)]
-        rho, a = air_point(h, site, dtemp)[2], air_point(h, site, dtemp)[3]
+        here = air_point(h, site, dtemp)
+        rho, a = here[2], here[3]
         f = -0.5 * rho * v * v * area * np.interp(v / a, knots, cd) / m
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = h, v, g, f
         if i == n - 1:
@@ -96,13 +98,6 @@ def fly_coast(dts, x0, knots, cd, mass, area, site, dtemp):
         g += dt / 6.0 * (k[0, 2] + 2 * k[1, 2] + 2 * k[2, 2] + k[3, 2])
         v = max(v, 1.0)
     return out
-
-
-def _colour(r) -> float:
-    r = r - r.mean()
-    rho = float(np.sum(r[1:] * r[:-1]) / max(np.sum(r * r), 1e-12))
-    rho = min(max(rho, 0.0), 0.95)
-    return math.sqrt((1 + rho) / (1 - rho))
 
 
 def knots_for(mach_path) -> np.ndarray:
@@ -196,7 +191,7 @@ def fit(t, channels, t0, t1, start, start_std, mass, area, site, dtemp, bias_pri
         pred, _ = predict(p)
         for c in obs:
             r = (pred[c] - obs[c][1])[weight.get(c, np.ones(obs[c][0].size)) > 0]
-            colour[c] = _colour(r) if r.size > 3 else 1.0
+            colour[c] = colour_inflation(r) if r.size > 3 else 1.0
             noise[c] = max(float(np.sqrt(np.mean(r**2))) if r.size else NOISE_FLOOR[c], NOISE_FLOOR[c]) * colour[c]
     sol = least_squares(residuals, p, bounds=(lo, hi), x_scale="jac", method="trf", max_nfev=100)
     p = sol.x

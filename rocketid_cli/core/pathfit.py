@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .atmosphere import G0, air, geometric_height, standard_height
+from .rules import MAD_TO_SIGMA
 from .boost import kinematic_path
+from .stats import colour_inflation, robust_mean
 
 # name -> (prior mean, prior sigma, lower, upper); launch_angle's mean and sigma are set per flight
 PRIORS = {
@@ -100,11 +102,11 @@ class PathFit:
         one more than IMPLAUSIBLE prior sigmas off, or all together past the chi-square's
         JOINT_LEVEL (several errors each a little large, which the readings trade for one
         another); those JOINT_SHOWN sigmas off or more. Empty where they are plausible."""
-        from scipy.stats import chi2
+        from scipy.special import chdtri  # the exact quantile; scipy.stats would cost a process 0.3 s more to import
 
         off = {n: abs(p["value"] - p["prior"]) / p["prior_std"] for n, p in self.params.items()}
         total = sum(z * z for z in off.values())
-        if max(off.values()) <= IMPLAUSIBLE and total <= chi2.ppf(JOINT_LEVEL, len(off)):
+        if max(off.values()) <= IMPLAUSIBLE and total <= chdtri(len(off), 1.0 - JOINT_LEVEL):
             return []
         shown = sorted((n for n in off if off[n] >= JOINT_SHOWN), key=lambda n: -off[n])
         return [(n, self.params[n]["value"], self.params[n]["prior"], self.params[n]["prior_std"], off[n]) for n in shown]
@@ -119,10 +121,8 @@ class PathFit:
 
     def port_error(self, when, site, dtemp) -> np.ndarray:
         """The static port's error in height (m, the barometer reads this much low) at ``when``,
-        from the path's speed and Mach number; zero past the path's end."""
-        when = np.asarray(when, float)
-        V = np.interp(when, self.t, self.V, right=0.0)
-        h = np.interp(when, self.t, self.h)
+        from the path's speed; zero past the path's end."""
+        V = np.interp(np.asarray(when, float), self.t, self.V, right=0.0)
         return self.value("port") * V**2 / (2.0 * G0)
 
     def record(self) -> dict:
@@ -132,15 +132,6 @@ class PathFit:
                 "temperature_from": "the GPS height against the barometer" if self.temperature_from_gps
                 else "the accelerometer's path against the barometer", "excluded": self.excluded,
                 "end": float(self.t[-1])}
-
-
-def _colour(r) -> float:
-    """The sigma's inflation for residuals ``r`` that are correlated from one reading to the next
-    (a first-order autoregression's: sqrt((1 + rho) / (1 - rho)), rho the lag-one correlation)."""
-    r = r - r.mean()
-    rho = float(np.sum(r[1:] * r[:-1]) / max(np.sum(r * r), 1e-12))
-    rho = min(max(rho, 0.0), 0.95)
-    return math.sqrt((1 + rho) / (1 - rho))
 
 
 def _rise(mach):
@@ -207,9 +198,8 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     pad_mean = pad_sigma = None
     if pad.sum() >= 10:
         pa = a[pad]
-        med = np.median(pa)
-        spread = 1.4826 * np.median(np.abs(pa - med))
-        pad_mean = float(np.mean(pa[np.abs(pa - med) <= 4 * spread + 1e-9]))
+        spread = MAD_TO_SIGMA * np.median(np.abs(pa - np.median(pa)))
+        pad_mean = robust_mean(pa, 4.0)[0]
         pad_sigma = max(spread / math.sqrt(pad.sum()), NOISE_FLOOR["pad"]) * 2.0  # the pad rocks: doubled
 
     obs = {}
@@ -302,7 +292,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
         x = sol.x
         pred = predict(x, model(x))
         res = _used(obs, pred)
-        new = {c: max(float(np.sqrt(np.mean(r**2))), NOISE_FLOOR[c]) * _colour(r) for c, (_, r) in res.items()}
+        new = {c: max(float(np.sqrt(np.mean(r**2))), NOISE_FLOOR[c]) * colour_inflation(r) for c, (_, r) in res.items()}
         moved = max(abs(new[c] / noise[c] - 1) for c in obs)
         noise = new
         if moved < 0.05:
@@ -317,7 +307,7 @@ def reconstruct(t, channels, liftoff, burnout, t_end, site, dtemp, launch_angle,
     path = model(x)
     pred = predict(x, path)
     res = _used(obs, pred)
-    colour = _colour(res["altitude"][1]) if "altitude" in obs else 1.0
+    colour = colour_inflation(res["altitude"][1]) if "altitude" in obs else 1.0
     std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     # the path's sigma: the parameters' carried through the model (finite differences)
     sens = []
@@ -366,7 +356,7 @@ def _disagreements(res) -> list:
     out = []
     for c, (tt, r) in res.items():
         med = np.median(r)
-        sigma = max(1.4826 * np.median(np.abs(r - med)), NOISE_FLOOR[c])
+        sigma = max(MAD_TO_SIGMA * np.median(np.abs(r - med)), NOISE_FLOOR[c])
         off = np.abs(r) > DISAGREE_SIGMAS * sigma
         k = 0
         while k < off.size:

@@ -68,6 +68,16 @@ def correlation_length(r, cap: int) -> float:
     return min(total, float(cap))
 
 
+def colour_inflation(r) -> float:
+    """The sigma's inflation for residuals ``r`` that are correlated from one reading to the next,
+    a first-order autoregression's sqrt((1 + rho) / (1 - rho)) with rho the lag-one correlation,
+    held to 0-0.95 (Morelli's correction for coloured residuals, in its simplest form)."""
+    r = r - r.mean()
+    rho = float(np.sum(r[1:] * r[:-1]) / max(np.sum(r * r), 1e-12))
+    rho = min(max(rho, 0.0), 0.95)
+    return float(np.sqrt((1 + rho) / (1 - rho)))
+
+
 def robust_mean(x, limit: float = ROBUST_SIGMAS):
     """Return (the mean of the finite readings within ``limit`` robust sigmas (MAD_TO_SIGMA
     MAD) of their median, how many those are): as efficient as the mean on clean readings, and a

@@ -15,6 +15,7 @@ import numpy as np
 from ..core import dragcurve
 from ..core.atmosphere import air_point
 from ..core.rules import GUARD_Q_FRACTION
+from .idplan import REMOVED
 from .idresult import loaded_rows
 
 AGREE_SIGMAS = 2.0
@@ -34,7 +35,7 @@ def cross_check(plan, result) -> None:
         g0, gs = x0[2] - x0[3], float(np.hypot(s0[2], s0[3]))
     channels = {c: plan.Z[:, j] for j, c in enumerate(plan.channels) if c in ("accel_x", "altitude")}
     bias = plan.biases.get("accel_x")
-    removed = bias is not None and bias.treatment == "removed"
+    removed = bias is not None and bias.treatment == REMOVED
     prior = None if bias is None or removed else (bias.value, bias.std)
     af = plan.airframe
     try:
@@ -73,7 +74,11 @@ def cross_check(plan, result) -> None:
         worst = max(rows, key=lambda r: r["sigmas"])
         filt = np.array([np.median(cd[strong][np.abs(mach[strong] - m) <= half]) if (np.abs(mach[strong] - m) <= half).any()
                          else curve.cd[k] for k, m in enumerate(curve.mach)])
-        costs = {"output_error": _cost(plan, channels, curve, curve.cd), "filter": _cost(plan, channels, curve, filt)}
+        grid, own = _flown(plan, curve, curve.cd)
+        sound = np.array([air_point(h, af.site_altitude, af.temperature_offset)[3] for h in own[:, 0]])
+        slow = np.interp(plan.t, grid, own[:, 1] / sound) < dragcurve.BARO_MACH  # the same readings for both curves
+        costs = {"output_error": _cost(plan, channels, curve, grid, own, slow),
+                 "filter": _cost(plan, channels, curve, *_flown(plan, curve, filt), slow)}
         rec["neg_log_likelihood_per_reading"] = costs
         better = "the filter's" if costs["filter"] < costs["output_error"] else "the output-error"
         result.warnings.append(
@@ -85,19 +90,21 @@ def cross_check(plan, result) -> None:
     result.metadata[RECORD] = rec
 
 
-def _cost(plan, channels, curve, cd_at):
-    """The negative log-likelihood per reading of the curve ``cd_at`` (at the output-error fit's
-    knots) flown from that fit's start, its bias and noise: every accelerometer reading, and the
-    barometer's below dragcurve.BARO_MACH, the same readings for any curve."""
+def _flown(plan, curve, cd_at):
+    """(the grid, the coast flown with the curve ``cd_at`` at the output-error fit's knots from
+    that fit's start)."""
     af = plan.airframe
     start = np.array([curve.start[s][0] for s in ("altitude", "velocity", "flight_path")])
     grid = np.arange(plan.t[0], plan.t[-1] + 1e-9, dragcurve.STEP)
-    path = dragcurve.fly_coast(np.diff(grid), start, curve.mach, np.asarray(cd_at, float), np.interp(grid, plan.t, plan.mass),
-                               af.reference_area, af.site_altitude, af.temperature_offset)
-    own = dragcurve.fly_coast(np.diff(grid), start, curve.mach, curve.cd.copy(), np.interp(grid, plan.t, plan.mass),
-                              af.reference_area, af.site_altitude, af.temperature_offset)
-    sound = np.array([air_point(h, af.site_altitude, af.temperature_offset)[3] for h in own[:, 0]])
-    slow = np.interp(plan.t, grid, own[:, 1] / sound) < dragcurve.BARO_MACH
+    return grid, dragcurve.fly_coast(np.diff(grid), start, curve.mach, np.asarray(cd_at, float),
+                                     np.interp(grid, plan.t, plan.mass), af.reference_area, af.site_altitude,
+                                     af.temperature_offset)
+
+
+def _cost(plan, channels, curve, grid, path, slow):
+    """The negative log-likelihood per reading of the coast ``path`` (on ``grid``) with the
+    output-error fit's bias and noise: every accelerometer reading, and the barometer's where
+    ``slow`` (below dragcurve.BARO_MACH on that fit's own curve), the same readings for any curve."""
     cost, n = 0.0, 0
     for c, y in channels.items():
         ok = np.isfinite(y) & (slow if c == "altitude" else True)

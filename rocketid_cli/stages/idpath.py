@@ -77,7 +77,7 @@ def implausible_text(path):
     bad = path.implausible()
     if not bad:
         return None
-    used = " and ".join(WORDS[c] for c in path.counts)
+    used = " and ".join(pathfit.WORDS[c][0] for c in path.counts)
     what = "; ".join(f"{SHOW[n][2]} {v * SHOW[n][0]:.3g} {SHOW[n][1]} where {p * SHOW[n][0]:.3g} ± {s * SHOW[n][0]:.2g} is "
                      f"expected ({off:.1f} sigma)" for n, v, p, s, off in bad)
     return (f"the accelerometer's path from liftoff and {used} from {path.t[0]:.2f} to {path.t[-1]:.2f} s agree only with "
@@ -86,7 +86,6 @@ def implausible_text(path):
             "flight's; the start and the barometer's corrections rest on them")
 
 
-WORDS = {"altitude": "the barometer", "gps_altitude": "the GPS height", "gps_speed": "the GPS speed"}
 
 
 def as_boost(path, t_start) -> BoostFit:

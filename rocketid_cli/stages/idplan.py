@@ -146,8 +146,9 @@ def plan(flight, vehicle, tuning: dict, options: Options) -> Plan:
     vehicle_file = vehicle
     path = idpath.reconstruct(flight, window, vehicle) if options.estimate_bias is not False else None
     path_record = idpath.record(path, vehicle) if path is not None else None
-    if path is not None and idpath.implausible_text(path):
-        path_record["implausible"] = idpath.implausible_text(path)
+    implausible = idpath.implausible_text(path) if path is not None else None
+    if implausible:
+        path_record["implausible"] = implausible
     vehicle = idpath.day_vehicle(path, vehicle)
     choice = choose_model(flight, window, options.model, vehicle)
     drag = choice.model == "drag"

@@ -182,7 +182,7 @@ def test_ndrt_drag_follows_the_teams_curve(outcomes):
 def test_halcyon_identifies_and_its_teams_curve_does_not_refly_the_flight(outcomes):
     # CATS filtered outputs (a 9-sample running median on both channels). Halcyon identifies at
     # 0.55 of the team's OpenRocket curve; the reason is measured: that curve, flown from the
-    # same start, falls 11.5 % short of the log's apogee, the identified one 1.8 %.
+    # same start, falls 11.6 % short of the log's apogee, the identified one 1.9 %.
     done, out = outcomes("halcyon")
     assert done.returncode == 0, done.stderr
     metrics = json.loads((out / "metrics.json").read_text())
@@ -194,8 +194,8 @@ def test_halcyon_identifies_and_its_teams_curve_does_not_refly_the_flight(outcom
 
 
 # Measured refusals, each naming what in the data stops it: the filter's accelerometer bias,
-# started from the flight path's reconstruction, runs past a sensor's 0.5 m/s² (Camões +0.81,
-# Genesis +0.88, Lince +2.09 m/s²). Before the reconstruction they identified at 0.70, 1.22 and
+# started from the flight path's reconstruction, runs past a sensor's 0.5 m/s² (Camões +0.79,
+# Genesis +0.93, Lince +2.75 m/s²). Before the reconstruction they identified at 0.70, 1.22 and
 # 0.57 of their teams' curves; the output-error cross-check gives about 1.1-1.3, 1.2 and 0.5.
 # Lince's reconstruction needs a launch angle of 62° against the rail's 84° (its warning says
 # so): its barometer reads high through Mach 1 and the accelerometer's climb is 340 m over it

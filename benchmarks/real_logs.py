@@ -1,12 +1,21 @@
-"""The real logs' rows that the benchmarks comparing settings print: `rocketid run` on each
-log in ../shared/flight_logs (where present) once per variant of its arguments, the median
-drag coefficient over the loaded coast and its ratio to the team's curve, or the exit status
-and the tool's last line."""
+"""The real logs through `rocketid run`, as a Markdown table.
+
+    python benchmarks/real_logs.py [--causal]
+
+Runs each log in ../shared/flight_logs (where present) with tests/real's map and vehicle and
+default settings (with `--causal`, online identification), and prints the median drag
+coefficient over the loaded coast with its ratio to the team's curve, or the exit status and
+the tool's last line. The benchmarks comparing settings print the same rows, a cell per
+variant of `run`'s arguments (`print_rows`)."""
 
 from __future__ import annotations
 
 import tempfile
+import argparse
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def print_rows(variants) -> None:
@@ -29,3 +38,17 @@ def print_rows(variants) -> None:
                 cd, team, _ = loaded_drag(out, name)
                 cells.append(f"{cd:.3f}" + (f" ({cd / team:.2f})" if team else ""))
         print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--causal", action="store_true", help="identify online (run --causal)")
+    args = ap.parse_args()
+    variant = ("--causal",) if args.causal else ()
+    print("| log | loaded-coast cd (ratio to the team's curve), or the exit and last line |")
+    print("|---|---|")
+    print_rows([variant])
+
+
+if __name__ == "__main__":
+    main()

@@ -45,12 +45,13 @@ def _fmt(row):
 
 def latency(rate):
     from rocketid_cli.stages import live, simulate
+    from rocketid_cli.stages.identify.tuningfile import Tuning
     from rocketid_cli.vehicle import default_vehicle
 
     sim = simulate.simulate(default_vehicle(), seed=3, rate_hz=rate)
     names, data = _lines(sim.columns)
     text = [_fmt(r) for r in data]
-    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None)
+    session = live.Session(default_vehicle(), Tuning(), None, emit=lambda line: None)
     session.feed(",".join(names), time.perf_counter())
     t0 = time.perf_counter()
     for line in text:
@@ -65,6 +66,7 @@ def latency(rate):
 
 def hour():
     from rocketid_cli.stages import live, simulate
+    from rocketid_cli.stages.identify.tuningfile import Tuning
     from rocketid_cli.vehicle import default_vehicle
 
     rate = 100.0
@@ -72,7 +74,7 @@ def hour():
     names, flight = _lines(sim.columns)
     rng = np.random.default_rng(0)
     pad_row, last = flight[0].copy(), flight[-1].copy()
-    session = live.Session(default_vehicle(), {}, None, emit=lambda line: None)
+    session = live.Session(default_vehicle(), Tuning(), None, emit=lambda line: None)
     session.feed(",".join(names), time.perf_counter())
     pad_s, total_s = 1800.0, 3600.0
     n_pad = int(pad_s * rate)

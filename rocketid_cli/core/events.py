@@ -186,19 +186,30 @@ def detect_apogee(t, altitude):
     t, y = np.asarray(t, dtype=float)[ok], y[ok]  # the readings alone: another channel's rows between them are no span
     step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     width = max(APOGEE_MEDIAN, 2 * int(round(APOGEE_SPAN / (2 * step))) + 1) if step > 0 else APOGEE_MEDIAN
-    wide = running_median(y, width)
-    near = np.abs(t - t[int(np.nanargmax(wide))]) <= APOGEE_SPAN  # the top of the climb ...
-    smooth = np.where(near, running_median(y, APOGEE_MEDIAN), np.nan)  # ... read with the short median, which a peak lowers less
-    k = int(np.nanargmax(smooth))
-    return float(t[k]), float(smooth[k])
+    # A window's median is at most its highest reading, so only the readings within half a
+    # window of one as high as the median at the log's highest reading can hold the top: an
+    # hour on the pad costs nothing.
+    floor = running_median(y, width, np.array([int(np.argmax(y))]))[0]
+    reach = np.concatenate([[0], np.cumsum(y >= floor)])
+    half = width // 2
+    idx = np.arange(y.size)
+    could = np.flatnonzero(reach[np.minimum(idx + half + 1, y.size)] > reach[np.maximum(idx - half, 0)])
+    top = int(could[int(np.argmax(running_median(y, width, could)))])
+    near = np.flatnonzero(np.abs(t - t[top]) <= APOGEE_SPAN)  # the top of the climb ...
+    smooth = running_median(y, APOGEE_MEDIAN, near)  # ... read with the short median, which a peak lowers less
+    k = int(np.argmax(smooth))
+    return float(t[near[k]]), float(smooth[k])
 
 
-def running_median(y, width: int):
-    """The median of each reading of ``y`` and its neighbours, ``width`` (odd) readings in
-    all, missing readings passed over (NaN where none is present)."""
+def running_median(y, width: int, at=None):
+    """The median of each reading of ``y`` (or of those at the indices ``at``) and its
+    neighbours, ``width`` (odd) readings in all, missing readings passed over (NaN where none
+    is present)."""
     half = width // 2
     padded = np.concatenate([np.full(half, np.nan), y, np.full(half, np.nan)])
     windows = np.lib.stride_tricks.sliding_window_view(padded, width)
+    if at is not None:
+        windows = windows[at]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a window with no reading gives NaN
         return np.nanmedian(windows, axis=1)

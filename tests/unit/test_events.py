@@ -101,3 +101,35 @@ def test_the_apogee_is_the_top_of_the_climb_not_an_ejection_transient():
     t2 = np.repeat(t, 2) + np.tile([0.0, 0.002], t.size)
     h2 = np.where(np.arange(t2.size) % 2 == 0, np.repeat(h, 2), np.nan)
     assert events.detect_apogee(t2, h2) == (at, top)
+
+
+def _apogee_by_definition(t, altitude):
+    """detect_apogee's definition computed over every reading: the highest point of the wide
+    running median, then the highest of the short one within APOGEE_SPAN of it."""
+    ok = np.isfinite(altitude)
+    t, y = t[ok], altitude[ok]
+    step = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    width = max(events.APOGEE_MEDIAN, 2 * int(round(events.APOGEE_SPAN / (2 * step))) + 1) if step > 0 else events.APOGEE_MEDIAN
+    wide = events.running_median(y, width)
+    near = np.abs(t - t[int(np.argmax(wide))]) <= events.APOGEE_SPAN
+    smooth = np.where(near, events.running_median(y, events.APOGEE_MEDIAN), -np.inf)
+    k = int(np.argmax(smooth))
+    return float(t[k]), float(smooth[k])
+
+
+@pytest.mark.parametrize("kind", ["noise", "ties", "flight", "flat"])
+def test_the_apogee_searched_near_the_highest_readings_is_the_definitions(kind):
+    # detect_apogee computes its medians only within half a window of a reading as high as the
+    # median at the log's highest reading (so a logger armed for an hour costs nothing); its
+    # answer must be the one the medians over every reading give, ties and missing readings too.
+    rng = np.random.default_rng({"noise": 1, "ties": 2, "flight": 3, "flat": 4}[kind])
+    for _ in range(200):
+        n = int(rng.integers(2, 400))
+        t = np.cumsum(rng.uniform(0.005, 0.2, n))
+        y = {"noise": lambda: rng.normal(0.0, 1.0, n), "ties": lambda: np.round(rng.normal(0.0, 3.0, n)),
+             "flight": lambda: np.concatenate([np.zeros(n // 2), 100.0 * np.sin(np.linspace(0.0, 3.0, n - n // 2))])
+             + rng.normal(0.0, 0.5, n), "flat": lambda: np.full(n, 5.0)}[kind]()
+        y[rng.random(n) < 0.1] = np.nan
+        if np.isfinite(y).sum() < 2:
+            continue
+        assert events.detect_apogee(t, y) == _apogee_by_definition(t, y)

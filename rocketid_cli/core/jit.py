@@ -203,8 +203,9 @@ def _setup() -> None:
     from numba.core import caching
 
     # LLVM's optimisation level 2 instead of numba's 3, unless NUMBA_OPT says: the kernels run as
-    # fast (identify on a 100 Hz log: 0.89 s against 0.88 s) and compile in two thirds of the time
-    # (rocketid warm into an empty cache: 84 s against 126 s; docs/speed.md).
+    # fast (identify at 100 Hz: 0.17 s at either) and compile sooner (a first identify 16.0 s
+    # against 18.1 s, warm into an empty cache 24.6 s against 29.4 s: the NUMBA_OPT table in
+    # docs/speed.md).
     if "NUMBA_OPT" not in os.environ:
         nb.config.OPT = nb.config._OptLevel(2) if hasattr(nb.config, "_OptLevel") else 2
 

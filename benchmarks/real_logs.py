@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import tempfile
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -33,7 +34,8 @@ def print_rows(variants) -> None:
                 done = run_case(name, out, tuple(extra))
                 if done.returncode:
                     last = (done.stderr.strip().splitlines() or [""])[-1]
-                    cells.append(f"exit {done.returncode}: {last[:100]}")
+                    last = re.sub(r"^rocketid: \S+\.parquet: ", "", last)  # the temporary file's name says nothing
+                    cells.append(f"exit {done.returncode}: {last[:160]}")
                     continue
                 cd, team, _ = loaded_drag(out, name)
                 cells.append(f"{cd:.3f}" + (f" ({cd / team:.2f})" if team else ""))

@@ -32,6 +32,8 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # testbed, run as a script
+
 from rocketid_cli.cli import app
 
 SAMPLES = Path(__file__).resolve().parents[1] / "rocketid_cli" / "sample_logs"
@@ -176,12 +178,10 @@ def _real_seeds(root: Path, logs: Path) -> list:
     vehicles of tests/real, where both folders are here."""
     if not logs.is_dir() or not REAL.is_dir():
         return []
-    import importlib.util
-    spec = importlib.util.spec_from_file_location("real_flights", REAL / "test_real_flights.py")
-    cases = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cases)
+    from testbed.realcases import CASES
+
     out = []
-    for name, (log, cmap, vehicle, _) in cases.CASES.items():
+    for name, (log, cmap, vehicle, _) in CASES.items():
         d = root / f"real-{name}"
         d.mkdir()
         with open(logs / log, "rb") as f:

@@ -13,7 +13,7 @@ vehicle file, identify, reconstruct), and is held on the ledger (`tests/ledger.p
 - the counts over the forty: right, wrong (the issue's target: none), and refused.
 
 `benchmarks/accuracy_family.py` runs the same on any number of flights, with the textbook
-baseline beside it; docs/accuracy.md holds its table for 500.
+baseline beside it; docs/accuracy.md holds its table for 100.
 """
 
 from __future__ import annotations

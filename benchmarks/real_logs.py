@@ -10,10 +10,10 @@ variant of `run`'s arguments (`print_rows`)."""
 
 from __future__ import annotations
 
-import tempfile
 import argparse
 import re
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))

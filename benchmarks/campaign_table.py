@@ -14,7 +14,10 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import pandas as pd
+
+from rocketid_cli.stages.campaign.summary import finite_quantile
 
 PARAMETERS = ["cl_alpha", "cl_delta_e", "cm_alpha", "cm_delta_e", "cm_q"]
 HEADS = ["cl_α", "cl_δe", "cm_α", "cm_δe", "cm_q"]
@@ -30,9 +33,9 @@ def main() -> None:
     print("| rate, excitation | cases | " + " | ".join(HEADS) + " | cd median | cd 95th pct | cl RMS |")
     print("|---|---:|" + "---|" * (len(HEADS) + 3))
     for (rate, excited), g in ok.groupby(["rate", "excitation"]):
-        cells = [f"{g[f'err_{p}_pct'].abs().median():.1f} %" for p in PARAMETERS]
-        cells += [f"{g['cd_median_err_pct'].median():.2f} %", f"{g['cd_p95_err_pct'].median():.2f} %",
-                  f"{g['cl_rms_err_pct'].median():.1f} %"]
+        cells = [f"{finite_quantile(np.abs(g[f'err_{p}_pct']), 0.5):.1f} %" for p in PARAMETERS]
+        cells += [f"{finite_quantile(g['cd_median_err_pct'], 0.5):.2f} %", f"{finite_quantile(g['cd_p95_err_pct'], 0.5):.2f} %",
+                  f"{finite_quantile(g['cl_rms_err_pct'], 0.5):.1f} %"]
         print(f"| {rate:g} Hz, {'doublets' if excited else 'none'} | {len(g)} | " + " | ".join(cells) + " |")
 
 
